@@ -1,0 +1,69 @@
+"""Coverage statistics: how much of the work space, and of each critical region, is seen."""
+
+import dataclasses
+
+import numpy as np
+
+from drake_occl.occlusion_kernel import COVERED, OCCLUDED, OUT_OF_SIGHT
+
+
+@dataclasses.dataclass
+class CoverageStats:
+    """Volumes [m3] by label, and the covered ratio (0..1) of each critical region."""
+
+    covered_m3: float
+    occluded_m3: float
+    out_of_sight_m3: float
+    workspace_m3: float
+    critical: dict[str, float]
+
+    @property
+    def uncovered_m3(self) -> float:
+        return self.occluded_m3 + self.out_of_sight_m3
+
+    @property
+    def uncovered_pct(self) -> float:
+        return 100.0 * self.uncovered_m3 / self.workspace_m3
+
+    @property
+    def covered_pct(self) -> float:
+        return 100.0 * self.covered_m3 / self.workspace_m3
+
+    def as_dict(self) -> dict:
+        return {
+            "covered_m3": self.covered_m3, "occluded_m3": self.occluded_m3,
+            "out_of_sight_m3": self.out_of_sight_m3, "uncovered_m3": self.uncovered_m3,
+            "uncovered_pct": self.uncovered_pct, "critical": dict(self.critical)}
+
+    def as_vector(self) -> np.ndarray:
+        """[covered, occluded, out_of_sight, uncovered (m3), uncovered %, ratio per region]."""
+        return np.array([self.covered_m3, self.occluded_m3, self.out_of_sight_m3,
+                         self.uncovered_m3, self.uncovered_pct, *self.critical.values()])
+
+
+class CoverageCalculator:
+    """Turns labels into CoverageStats; precomputes voxel volumes and region overlaps."""
+
+    def __init__(self, grid, critical_regions=()):
+        """``critical_regions``: objects with ``name``, ``min`` and ``max``."""
+        self.grid = grid
+        self._volumes = grid.volumes()
+        self._regions = []
+        for region in critical_regions:
+            indices, weights = grid.overlap(region.min, region.max)
+            self._regions.append((region.name, indices, weights, weights.sum()))
+
+    @property
+    def region_names(self) -> list[str]:
+        return [name for name, *_ in self._regions]
+
+    def stats(self, labels) -> CoverageStats:
+        """``labels``: (grid.count,) uint8."""
+        by_label = np.bincount(labels, weights=self._volumes, minlength=3)
+        critical = {
+            name: float(weights[labels[indices] == COVERED].sum() / total)
+            for name, indices, weights, total in self._regions}
+        return CoverageStats(
+            covered_m3=float(by_label[COVERED]), occluded_m3=float(by_label[OCCLUDED]),
+            out_of_sight_m3=float(by_label[OUT_OF_SIGHT]), workspace_m3=self.grid.volume,
+            critical=critical)

@@ -1,0 +1,85 @@
+"""The depth sensor model at detection resolution, and pooling images down to it.
+
+Detection works on a low-resolution depth matrix (116x87 for a 640x480 D435 in
+the paper). Each low-resolution pixel holds the minimum of the rendered pixels it
+spans (min-pooling keeps the nearest surface: the conservative choice for a
+safety system). Pixel blocks are fixed by the image sizes: low-resolution column
+``j`` spans the rendered columns ``floor(j W / w)`` to ``ceil((j + 1) W / w) - 1``,
+so a ray that falls in low-resolution pixel ``j`` always falls in one of them.
+"""
+
+import dataclasses
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class DepthCameraModel:
+    """A pinhole depth camera at detection resolution.
+
+    A point at (x, y, z) in the camera frame (z along the optical axis) falls in
+    pixel ``(floor(fx x / z + cx), floor(fy y / z + cy))`` when that lies inside
+    ``width`` x ``height``; it is in the frustum when also ``z_near <= z <= z_far``.
+    ``cx, cy`` are in pixel-edge coordinates (0 is the image's left edge).
+    """
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    z_near: float
+    z_far: float
+    rendered_width: int
+    rendered_height: int
+
+    @classmethod
+    def from_camera_config(cls, config, downsample):
+        """The model of a Drake ``CameraConfig`` pooled to ``downsample`` = [w, h]."""
+        _, depth_camera = config.MakeCameras()
+        intrinsics = depth_camera.core().intrinsics()
+        depth_range = depth_camera.depth_range()
+        W, H = intrinsics.width(), intrinsics.height()
+        w, h = int(downsample[0]), int(downsample[1])
+        sx, sy = w / W, h / H
+        # Drake's principal point is in pixel-centre coordinates: shift by half a pixel.
+        return cls(
+            width=w, height=h,
+            fx=intrinsics.focal_x() * sx, fy=intrinsics.focal_y() * sy,
+            cx=(intrinsics.center_x() + 0.5) * sx, cy=(intrinsics.center_y() + 0.5) * sy,
+            z_near=depth_range.min_depth(), z_far=depth_range.max_depth(),
+            rendered_width=W, rendered_height=H)
+
+    @property
+    def pixels(self) -> int:
+        return self.width * self.height
+
+    def pool(self, depth) -> np.ndarray:
+        """Min-pools a rendered depth image to (height, width) float32.
+
+        ``depth``: (rendered_height, rendered_width) or (.., .., 1) float, metres
+        along the optical axis. NaN (no measurement) becomes 0 first, so that
+        a block with any missing pixel reports no measurement.
+        """
+        depth = np.asarray(depth, dtype=np.float32)
+        if depth.ndim == 3:
+            depth = depth[:, :, 0]
+        if depth.shape == (self.height, self.width):
+            return np.nan_to_num(depth, nan=0.0, posinf=np.inf)
+        if depth.shape != (self.rendered_height, self.rendered_width):
+            raise ValueError(
+                f"depth image is {depth.shape[1]}x{depth.shape[0]}, expected "
+                f"{self.rendered_width}x{self.rendered_height} or {self.width}x{self.height}")
+        depth = np.nan_to_num(depth, nan=0.0, posinf=np.inf)
+        return _min_pool_axis(_min_pool_axis(depth, self.height, 0), self.width, 1)
+
+
+def _min_pool_axis(image, out_size, axis):
+    """Min over the (possibly one-pixel overlapping) blocks of one axis."""
+    size = image.shape[axis]
+    starts = (np.arange(out_size) * size) // out_size
+    ends = -((-(np.arange(1, out_size + 1) * size)) // out_size)  # ceil
+    pooled = np.minimum.reduceat(image, starts, axis=axis)
+    # reduceat's blocks end where the next starts; add the shared edge pixel.
+    return np.minimum(pooled, np.take(image, ends - 1, axis=axis))

@@ -1,0 +1,250 @@
+"""The scenario file: a work cell, its sensor model and the robot poses to cover.
+
+A scenario file is YAML loaded with Drake's ``yaml_load_typed`` into the
+dataclasses below, in the manner of Drake's ``examples/hardware_sim``: unknown keys
+are errors, omitted keys keep their defaults. See DESIGN section 5 for the format.
+:func:`load_scenario` also checks every value a user can get wrong and raises an
+:class:`~drake_occl.errors.InputError` naming the file and the field.
+"""
+
+import dataclasses
+import typing
+from pathlib import Path
+
+from pydrake.multibody.parsing import ModelDirective, PackageMap
+from pydrake.systems.sensors import CameraConfig
+
+from drake_occl.errors import InputError
+from drake_occl.model_packages import add_model_packages
+from drake_occl.yaml_files import first_line, load_typed
+
+# A robot pose: model instance name -> joint positions (radians, metres), in the
+# order of the instance's positions in the plant. Instances left out keep theirs.
+Pose = dict[str, list[float]]
+
+
+@dataclasses.dataclass
+class Workspace:
+    """The axis-aligned box to keep visible, and the edge of its cubic voxels."""
+
+    min: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    max: list[float] = dataclasses.field(default_factory=lambda: [1.0, 1.0, 1.0])
+    voxel_size: float = 0.05
+
+
+@dataclasses.dataclass
+class CriticalRegion:
+    """A box inside the work space that must be fully covered (a constraint)."""
+
+    name: str = ""
+    min: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    max: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+def _interval(lo, hi):
+    return dataclasses.field(default_factory=lambda: [lo, hi])
+
+
+@dataclasses.dataclass
+class Placement:
+    """The optimizer's search space: per camera ``[x, y, pitch, yaw]`` in these bounds.
+
+    The height and the roll are the same for every camera and are not searched.
+    """
+
+    count: int = 4
+    height: float = 2.28
+    roll_deg: float = 0.0
+    x: list[float] = _interval(0.0, 1.0)
+    y: list[float] = _interval(0.0, 1.0)
+    pitch_deg: list[float] = _interval(0.0, 90.0)
+    yaw_deg: list[float] = _interval(-180.0, 180.0)
+
+
+@dataclasses.dataclass
+class RandomPoses:
+    """Random valid poses: uniform in the joint limits, without collisions.
+
+    ``moving: one`` moves one robot per pose (drawn at random) and holds the others
+    at the named pose ``hold`` (by default ``ready``, or the plant's default
+    positions where the file names no ``ready`` pose); ``moving: all`` moves every
+    robot.
+    """
+
+    count: int = 10
+    moving: str = "all"
+    seed: int = 0
+    hold: str = "ready"
+
+
+@dataclasses.dataclass
+class PoseScenario:
+    """A named set of robot poses, reduced to one figure by ``aggregate``.
+
+    ``poses`` takes names of ``named_poses`` and inline poses; ``random`` adds
+    generated ones. ``aggregate`` is ``worst`` (the pose with the least covered
+    volume) or ``mean``.
+    """
+
+    name: str = ""
+    aggregate: str = "worst"
+    poses: list[typing.Union[Pose, str]] = dataclasses.field(default_factory=list)
+    random: typing.Optional[RandomPoses] = None
+
+
+@dataclasses.dataclass
+class OptimizerConfig:
+    """NSGA-II settings: the paper's population, a generation budget and a seed."""
+
+    population: int = 40
+    generations: int = 100
+    seed: int = 0
+
+
+@dataclasses.dataclass
+class Scenario:
+    """Everything a scenario file holds (DESIGN section 5)."""
+
+    directives: list[ModelDirective] = dataclasses.field(default_factory=list)
+    workspace: Workspace = dataclasses.field(default_factory=Workspace)
+    critical_regions: list[CriticalRegion] = dataclasses.field(default_factory=list)
+    camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
+    downsample: list[int] = dataclasses.field(default_factory=lambda: [116, 87])
+    placement: Placement = dataclasses.field(default_factory=Placement)
+    named_poses: dict[str, Pose] = dataclasses.field(default_factory=dict)
+    scenarios: list[PoseScenario] = dataclasses.field(default_factory=list)
+    optimizer: OptimizerConfig = dataclasses.field(default_factory=OptimizerConfig)
+
+    # The file this scenario was loaded from, for error messages (not a YAML key).
+    source: typing.ClassVar[str] = "<scenario>"
+
+
+def load_scenario(path, voxel_size=None) -> Scenario:
+    """Loads and checks a scenario file; ``voxel_size`` overrides the file's.
+
+    Relative ``file:`` paths in the directives are resolved against the file's
+    folder. Raises InputError on any problem.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, None, "no such scenario file")
+    scenario = load_typed(path, Scenario)
+    scenario.source = str(path)
+    if voxel_size is not None:
+        scenario.workspace.voxel_size = voxel_size
+    _resolve_model_files(scenario, path.parent)
+    _check(scenario)
+    return scenario
+
+
+def _resolve_model_files(scenario, folder):
+    """Turns relative ``file:`` paths into ``file://`` URLs and checks they exist."""
+    package_map = PackageMap()
+    add_model_packages(package_map)
+    for i, directive in enumerate(scenario.directives):
+        for kind in ("add_model", "add_directives"):
+            item = getattr(directive, kind)
+            if item is None:
+                continue
+            field = f"directives[{i}].{kind}.file"
+            if "://" not in item.file:
+                item.file = (folder / item.file).resolve().as_uri()
+            try:
+                local = package_map.ResolveUrl(item.file)
+            except Exception as error:
+                raise InputError(scenario.source, field, first_line(error)) from None
+            if not Path(local).is_file():
+                raise InputError(scenario.source, field, f"no such model file '{local}'")
+
+
+def _check(scenario):
+    """Checks the values that the schema's types alone do not constrain."""
+    src = scenario.source
+    ws = scenario.workspace
+    _check_box(src, "workspace", ws.min, ws.max)
+    if not ws.voxel_size > 0:
+        raise InputError(src, "workspace.voxel_size", f"must be positive, got {ws.voxel_size}")
+    names = set()
+    for i, region in enumerate(scenario.critical_regions):
+        field = f"critical_regions[{i}]"
+        if not region.name or region.name in names:
+            raise InputError(src, f"{field}.name", f"needs a unique name, got '{region.name}'")
+        names.add(region.name)
+        _check_box(src, field, region.min, region.max)
+        tol = 1e-9
+        for axis in range(3):
+            if region.min[axis] < ws.min[axis] - tol or region.max[axis] > ws.max[axis] + tol:
+                raise InputError(
+                    src, field, f"region '{region.name}' lies outside the work space "
+                    f"{ws.min} - {ws.max}")
+    _check_camera(scenario)
+    _check_placement(src, scenario.placement)
+    _check_pose_scenarios(scenario)
+    opt = scenario.optimizer
+    if opt.population < 2:
+        raise InputError(src, "optimizer.population", f"must be at least 2, got {opt.population}")
+    if opt.generations < 1:
+        raise InputError(src, "optimizer.generations", f"must be at least 1, got {opt.generations}")
+
+
+def _check_box(src, field, lo, hi):
+    for key, value in (("min", lo), ("max", hi)):
+        if len(value) != 3:
+            raise InputError(src, f"{field}.{key}", f"expected 3 numbers [x, y, z], got {value}")
+    if not all(a < b for a, b in zip(lo, hi)):
+        raise InputError(src, field, f"min {lo} must be below max {hi} on every axis")
+
+
+def _check_camera(scenario):
+    src = scenario.source
+    try:
+        scenario.camera.MakeCameras()
+    except Exception as error:
+        raise InputError(src, "camera", first_line(error)) from None
+    down = scenario.downsample
+    cam = scenario.camera
+    if len(down) != 2 or not (0 < down[0] <= cam.width and 0 < down[1] <= cam.height):
+        raise InputError(
+            src, "downsample", f"expected [width, height] with 0 < width <= {cam.width} "
+            f"and 0 < height <= {cam.height} (the rendered size), got {down}")
+
+
+def _check_placement(src, placement):
+    if placement.count < 1:
+        raise InputError(src, "placement.count", f"needs at least one camera, got {placement.count}")
+    for key in ("x", "y", "pitch_deg", "yaw_deg"):
+        bounds = getattr(placement, key)
+        if len(bounds) != 2 or bounds[0] > bounds[1]:
+            raise InputError(
+                src, f"placement.{key}", f"expected bounds [min, max] with min <= max, got {bounds}")
+
+
+def _check_pose_scenarios(scenario):
+    src = scenario.source
+    names = set()
+    for i, entry in enumerate(scenario.scenarios):
+        field = f"scenarios[{i}]"
+        if not entry.name or entry.name in names:
+            raise InputError(src, f"{field}.name", f"needs a unique name, got '{entry.name}'")
+        names.add(entry.name)
+        if entry.aggregate not in ("worst", "mean"):
+            raise InputError(
+                src, f"{field}.aggregate", f"expected 'worst' or 'mean', got '{entry.aggregate}'")
+        for j, pose in enumerate(entry.poses):
+            if isinstance(pose, str) and pose not in scenario.named_poses:
+                raise InputError(
+                    src, f"{field}.poses[{j}]", f"unknown pose name '{pose}' (named_poses has "
+                    f"{sorted(scenario.named_poses)})")
+        if entry.random is not None:
+            rnd = entry.random
+            if rnd.moving not in ("one", "all"):
+                raise InputError(
+                    src, f"{field}.random.moving", f"expected 'one' or 'all', got '{rnd.moving}'")
+            if rnd.count < 1:
+                raise InputError(src, f"{field}.random.count", f"must be at least 1, got {rnd.count}")
+            if rnd.hold not in scenario.named_poses and rnd.hold != "ready":
+                raise InputError(
+                    src, f"{field}.random.hold", f"unknown pose name '{rnd.hold}' for the robots "
+                    "that do not move")
+        if not entry.poses and entry.random is None:
+            raise InputError(src, field, f"scenario '{entry.name}' has no poses and no random block")

@@ -1,0 +1,83 @@
+"""The voxelized work space (DESIGN section 4).
+
+Voxels are cubes of edge ``size`` whose centres sit at ``min + (i + 0.5) * size``
+on each axis, ``ceil(extent / size)`` of them per axis. A voxel sticking out of
+the box counts only with its part inside, so volumes sum exactly to the box's.
+Voxels are numbered in C order over (ix, iy, iz): ``index = (ix * ny + iy) * nz + iz``.
+"""
+
+import numpy as np
+
+
+class VoxelGrid:
+    """An axis-aligned box cut into cubic voxels.
+
+    Attributes:
+        min, max: (3,) float64, the box corners in world coordinates [m].
+        size: the voxel edge [m].
+        shape: (nx, ny, nz), the voxel counts per axis.
+        axes: three float64 arrays of the voxel centres' coordinates per axis.
+    """
+
+    def __init__(self, box_min, box_max, size):
+        self.min = np.asarray(box_min, dtype=np.float64)
+        self.max = np.asarray(box_max, dtype=np.float64)
+        self.size = float(size)
+        if not self.size > 0:
+            raise ValueError(f"voxel size must be positive, got {size}")
+        if not np.all(self.max > self.min):
+            raise ValueError(f"box min {self.min} must be below max {self.max}")
+        extent = self.max - self.min
+        # The small slack keeps 4.0 / 0.05 from becoming 81 voxels.
+        counts = np.ceil(extent / self.size - 1e-9).astype(int)
+        self.shape = tuple(int(n) for n in counts)
+        self.axes = tuple(
+            self.min[k] + (np.arange(n) + 0.5) * self.size for k, n in enumerate(self.shape))
+        # Per axis, the length of each voxel's part inside the box.
+        self._lengths = tuple(
+            np.minimum(self.size, self.max[k] - (self.min[k] + np.arange(n) * self.size))
+            for k, n in enumerate(self.shape))
+
+    @classmethod
+    def from_workspace(cls, workspace):
+        """The grid of a scenario's ``workspace`` block."""
+        return cls(workspace.min, workspace.max, workspace.voxel_size)
+
+    @property
+    def count(self) -> int:
+        """The number of voxels."""
+        return self.shape[0] * self.shape[1] * self.shape[2]
+
+    @property
+    def volume(self) -> float:
+        """The box's volume [m3]."""
+        return float(np.prod(self.max - self.min))
+
+    def centres(self) -> np.ndarray:
+        """(count, 3) float64: every voxel centre, in voxel-index order."""
+        grids = np.meshgrid(*self.axes, indexing="ij")
+        return np.stack([g.ravel() for g in grids], axis=1)
+
+    def volumes(self) -> np.ndarray:
+        """(count,) float64: each voxel's volume inside the box [m3]."""
+        lx, ly, lz = self._lengths
+        return (lx[:, None, None] * ly[None, :, None] * lz[None, None, :]).ravel()
+
+    def overlap(self, box_min, box_max):
+        """Which voxels meet a box, and with what volume.
+
+        Returns (indices (K,) int64, volumes (K,) float64): the voxels whose part
+        inside the work space overlaps the box with positive volume, and the
+        overlap volumes, which sum to the volume of the box's part inside the grid.
+        """
+        per_axis = []
+        for k in range(3):
+            lo = np.maximum(self.min[k] + np.arange(self.shape[k]) * self.size, box_min[k])
+            hi = np.minimum(
+                np.minimum(self.min[k] + (np.arange(self.shape[k]) + 1) * self.size, self.max[k]),
+                box_max[k])
+            per_axis.append(np.clip(hi - lo, 0.0, None))
+        ox, oy, oz = per_axis
+        weights = (ox[:, None, None] * oy[None, :, None] * oz[None, None, :]).ravel()
+        indices = np.flatnonzero(weights > 0)
+        return indices, weights[indices]
