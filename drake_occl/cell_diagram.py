@@ -1,0 +1,140 @@
+"""The work cell as a Drake Diagram: plant, scene graph and depth cameras.
+
+:func:`build_cell_diagram` adds the scenario's directives to a
+``MultibodyPlant``, one ``RgbdSensor`` per camera (rendered by
+``RenderEngineVtk``, sensor model from the scenario's ``CameraConfig``) and a
+collision-only floor slab for pose checks. The diagram is built once per
+process: cameras are moved with ``RgbdSensor.SetX_PB`` and robots posed through
+the plant's positions, both in a context (:class:`CellDiagram`).
+"""
+
+import numpy as np
+from pydrake.geometry import Box, MakeRenderEngineVtk, RenderEngineVtkParams
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import RgbdSensor
+
+from drake_occl.depth_camera import DepthCameraModel
+from drake_occl.errors import InputError
+from drake_occl.model_packages import add_model_packages
+from drake_occl.yaml_files import first_line
+
+# The collision-only floor under every cell, for pose checks [m].
+FLOOR_EXTENT = 200.0
+FLOOR_THICKNESS = 1.0
+
+
+class CellDiagram:
+    """A built cell: the Diagram and handles on its plant, scene graph and sensors.
+
+    Attributes:
+        diagram, plant, scene_graph: the Drake systems.
+        sensors: the ``RgbdSensor`` of each camera, in order.
+        camera_names: their names (also the sensors' system names).
+        camera_model: the DepthCameraModel at detection resolution.
+        robots: names of the model instances that have joints to pose.
+    """
+
+    def __init__(self, scenario, camera_names, builder=None):
+        """Adds the cell to ``builder`` (a new one if None) and builds it unless given.
+
+        With a ``builder`` passed in, the caller adds systems of its own and
+        builds; :meth:`finish` then records the diagram.
+        """
+        owns_builder = builder is None
+        builder = builder or DiagramBuilder()
+        self.scenario = scenario
+        self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+        parser = Parser(self.plant)
+        add_model_packages(parser.package_map())
+        try:
+            ProcessModelDirectives(ModelDirectives(directives=scenario.directives), self.plant,
+                                   parser)
+        except Exception as error:
+            raise InputError(scenario.source, "directives", first_line(error)) from None
+        # A slab rather than a HalfSpace: Drake warns about half spaces at registration.
+        self.plant.RegisterCollisionGeometry(
+            self.plant.world_body(), RigidTransform([0, 0, -FLOOR_THICKNESS / 2]),
+            Box(FLOOR_EXTENT, FLOOR_EXTENT, FLOOR_THICKNESS), "floor", CoulombFriction())
+        self.plant.Finalize()
+
+        self.camera_model = DepthCameraModel.from_camera_config(
+            scenario.camera, scenario.downsample)
+        _, depth_camera = scenario.camera.MakeCameras()
+        renderer = depth_camera.core().renderer_name()
+        if not self.scene_graph.HasRenderer(renderer):
+            self.scene_graph.AddRenderer(renderer, _make_vtk_engine(scenario))
+        self._X_BD = scenario.camera.X_BD.GetDeterministicValue()
+        self.camera_names = list(camera_names)
+        self.sensors = []
+        for name in self.camera_names:
+            sensor = builder.AddNamedSystem(
+                name, RgbdSensor(self.scene_graph.world_frame_id(), RigidTransform(), depth_camera))
+            builder.Connect(self.scene_graph.get_query_output_port(),
+                            sensor.query_object_input_port())
+            self.sensors.append(sensor)
+        self.robots = [
+            self.plant.GetModelInstanceName(i)
+            for i in map(ModelInstanceIndex, range(self.plant.num_model_instances()))
+            if self.plant.num_positions(i) > 0]
+        self.diagram = None
+        if owns_builder:
+            self.finish(builder.Build())
+
+    def finish(self, diagram):
+        """Records the built diagram (for a builder the caller owned)."""
+        self.diagram = diagram
+
+    def create_context(self):
+        """A new root context of the diagram, robots at their default positions."""
+        return self.diagram.CreateDefaultContext()
+
+    def plant_context(self, context):
+        return self.plant.GetMyMutableContextFromRoot(context)
+
+    def set_camera_poses(self, context, X_WDs):
+        """Moves each camera's depth frame D to X_WD (one pose per sensor)."""
+        if len(X_WDs) != len(self.sensors):
+            raise ValueError(f"expected {len(self.sensors)} camera poses, got {len(X_WDs)}")
+        for sensor, X_WD in zip(self.sensors, X_WDs):
+            sensor.SetX_PB(sensor.GetMyMutableContextFromRoot(context),
+                           X_WD @ self._X_BD.inverse())
+
+    def set_positions(self, context, q):
+        """Poses every robot: ``q`` is the plant's full position vector."""
+        self.plant.SetPositions(self.plant_context(context), q)
+
+    def render_depth(self, context, index) -> np.ndarray:
+        """(rendered_height, rendered_width) float32 depth image of camera ``index`` [m]."""
+        sensor = self.sensors[index]
+        image = sensor.depth_image_32F_output_port().Eval(sensor.GetMyContextFromRoot(context))
+        return image.data[:, :, 0]
+
+    def pooled_depths(self, context) -> list[np.ndarray]:
+        """Every camera's depth matrix at detection resolution: (height, width) float32."""
+        return [self.camera_model.pool(self.render_depth(context, i))
+                for i in range(len(self.sensors))]
+
+
+def build_cell_diagram(scenario, camera_names, builder=None) -> CellDiagram:
+    """Builds the Diagram of a scenario's cell with one depth camera per name.
+
+    See CellDiagram for passing a ``builder`` of the caller's own.
+    """
+    return CellDiagram(scenario, camera_names, builder)
+
+
+def _make_vtk_engine(scenario):
+    params = scenario.camera.renderer_class
+    if isinstance(params, str):
+        if params not in ("", "RenderEngineVtk"):
+            raise InputError(scenario.source, "camera.renderer_class",
+                             f"only RenderEngineVtk is supported, got '{params}'")
+        params = RenderEngineVtkParams()
+    elif not isinstance(params, RenderEngineVtkParams):
+        raise InputError(scenario.source, "camera.renderer_class",
+                         f"only RenderEngineVtk is supported, got {type(params).__name__}")
+    return MakeRenderEngineVtk(params)

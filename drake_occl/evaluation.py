@@ -1,0 +1,84 @@
+"""Evaluating camera layouts: coverage of every pose of every scenario (Algorithm 2).
+
+One :class:`LayoutEvaluator` per process builds the cell diagram once, resolves
+the scenario poses once, and then, per layout, moves the cameras in its context,
+projects the voxels into each camera once (the projection depends on the
+cameras, not on the robots) and renders and classifies every pose.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from drake_occl.cell_diagram import build_cell_diagram
+from drake_occl.coverage import CoverageCalculator, CoverageStats
+from drake_occl.layout import camera_transform
+from drake_occl.occlusion_kernel import FixedCameraClassifier
+from drake_occl.poses import scenario_poses
+from drake_occl.voxel_grid import VoxelGrid
+
+
+@dataclasses.dataclass
+class PoseResult:
+    pose: str
+    stats: CoverageStats
+
+
+@dataclasses.dataclass
+class ScenarioResult:
+    """A scenario's poses and their aggregate (``worst``: the least covered pose)."""
+
+    name: str
+    aggregate: str
+    poses: list[PoseResult]
+
+    @property
+    def summary(self) -> CoverageStats:
+        stats = [p.stats for p in self.poses]
+        if self.aggregate == "worst":
+            return min(stats, key=lambda s: s.covered_m3)
+        return CoverageStats(
+            covered_m3=float(np.mean([s.covered_m3 for s in stats])),
+            occluded_m3=float(np.mean([s.occluded_m3 for s in stats])),
+            out_of_sight_m3=float(np.mean([s.out_of_sight_m3 for s in stats])),
+            workspace_m3=stats[0].workspace_m3,
+            critical={k: float(np.mean([s.critical[k] for s in stats])) for k in stats[0].critical})
+
+
+class LayoutEvaluator:
+    """Coverage of camera layouts on a scenario file's cell and poses."""
+
+    def __init__(self, scenario, num_cameras):
+        self.scenario = scenario
+        self.cell = build_cell_diagram(scenario, [f"camera_{i}" for i in range(num_cameras)])
+        self.context = self.cell.create_context()
+        self.grid = VoxelGrid.from_workspace(scenario.workspace)
+        self.tolerance = 0.5 * self.grid.size
+        self.coverage = CoverageCalculator(self.grid, scenario.critical_regions)
+        self.poses = scenario_poses(self.cell, scenario)
+
+    @property
+    def num_cameras(self) -> int:
+        return len(self.cell.sensors)
+
+    def classifier(self, X_WCs) -> FixedCameraClassifier:
+        """Moves the cameras to X_WCs and projects the voxels into them."""
+        self.cell.set_camera_poses(self.context, X_WCs)
+        return FixedCameraClassifier(self.grid, self.cell.camera_model, X_WCs, self.tolerance)
+
+    def labels(self, classifier, q) -> np.ndarray:
+        """(grid.count,) uint8 labels with the robots at plant positions ``q``."""
+        self.cell.set_positions(self.context, q)
+        return classifier.classify(self.cell.pooled_depths(self.context))
+
+    def evaluate(self, X_WCs) -> list[ScenarioResult]:
+        """Every scenario's coverage with cameras at X_WCs (one per sensor)."""
+        classifier = self.classifier(X_WCs)
+        return [
+            ScenarioResult(entry.name, entry.aggregate, [
+                PoseResult(pose.name, self.coverage.stats(self.labels(classifier, pose.q)))
+                for pose in self.poses[entry.name]])
+            for entry in self.scenario.scenarios]
+
+    def evaluate_layout(self, layout) -> list[ScenarioResult]:
+        return self.evaluate([camera_transform(camera) for camera in layout.cameras])

@@ -1,0 +1,40 @@
+"""Coverage results as the JSON of ``detect --json`` and as tables for people."""
+
+
+def detection_json(grid, results) -> dict:
+    """The ``detect --json`` object: the work space and every scenario and pose."""
+    return {
+        "workspace": {"min": grid.min.tolist(), "max": grid.max.tolist(),
+                      "volume_m3": grid.volume, "voxel_size": grid.size, "voxels": grid.count},
+        "scenarios": [
+            {"name": r.name, "aggregate": r.aggregate, **r.summary.as_dict(),
+             "poses": [{"pose": p.pose, **_pose_dict(p.stats)} for p in r.poses]}
+            for r in results]}
+
+
+def _pose_dict(stats):
+    d = stats.as_dict()
+    return {k: d[k] for k in ("covered_m3", "occluded_m3", "out_of_sight_m3", "uncovered_m3",
+                              "uncovered_pct", "critical")}
+
+
+def detection_table(grid, results) -> str:
+    """A plain-text table: one block per scenario, one row per pose."""
+    lines = [f"work space {grid.min.tolist()} - {grid.max.tolist()}: {grid.volume:.3f} m3, "
+             f"{grid.count} voxels of {grid.size:g} m"]
+    header = (f"{'pose':<22}{'covered m3':>11}{'occluded m3':>13}{'out of sight m3':>17}"
+              f"{'uncovered %':>13}  critical covered")
+    for r in results:
+        s = r.summary
+        lines += ["", f"scenario {r.name} ({r.aggregate} of {len(r.poses)} poses): "
+                      f"uncovered {s.uncovered_m3:.3f} m3 = {s.uncovered_pct:.2f} %", header]
+        for p in r.poses:
+            lines.append(_row(p.pose, p.stats))
+        lines.append(_row(f"= {r.aggregate}", s))
+    return "\n".join(lines)
+
+
+def _row(name, s):
+    critical = ", ".join(f"{k} {100 * v:.1f} %" for k, v in s.critical.items()) or "-"
+    return (f"{name:<22}{s.covered_m3:>11.3f}{s.occluded_m3:>13.3f}{s.out_of_sight_m3:>17.3f}"
+            f"{s.uncovered_pct:>13.2f}  {critical}")
