@@ -103,6 +103,11 @@ class CellDiagram:
             sensor.SetX_PB(sensor.GetMyMutableContextFromRoot(context),
                            X_WD @ self._X_BD.inverse())
 
+    def set_default_camera_poses(self, X_WDs):
+        """Mounts the cameras for good: each new context starts with these poses."""
+        for sensor, X_WD in zip(self.sensors, X_WDs, strict=True):
+            sensor.set_default_X_PB(X_WD @ self._X_BD.inverse())
+
     def set_positions(self, context, q):
         """Poses every robot: ``q`` is the plant's full position vector."""
         self.plant.SetPositions(self.plant_context(context), q)

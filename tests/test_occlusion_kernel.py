@@ -1,0 +1,231 @@
+"""Algorithm 1 against geometry computed independently of the code under test."""
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+from drake_occl.evaluation import LayoutEvaluator
+from drake_occl.layout import camera_pose_in_world
+from drake_occl.occlusion_kernel import (
+    COVERED,
+    OCCLUDED,
+    OUT_OF_SIGHT,
+    FixedCameraClassifier,
+    classify_voxels,
+)
+from drake_occl.voxel_grid import VoxelGrid
+
+HALF_FOV_X, HALF_FOV_Y = np.radians(40), np.radians(29)
+Z_NEAR, Z_FAR = 0.1, 5.0
+
+
+def empty_cell(load_cell, directives="[]"):
+    return load_cell(f"""
+        directives: {directives}
+        workspace: {{min: [0, 0, 0], max: [3.0, 2.0, 1.5], voxel_size: 0.05}}
+        scenarios: [{{name: still, poses: [{{}}]}}]
+        """)
+
+
+def labels_of(scenario, X_WCs):
+    evaluator = LayoutEvaluator(scenario, len(X_WCs))
+    q = evaluator.poses["still"][0].q
+    return evaluator.grid, evaluator.labels(evaluator.classifier(X_WCs), q)
+
+
+def frustum_halfspaces(X_WC):
+    """The frustum as rows [a, b] with a . p + b <= 0 in world coordinates."""
+    tx, ty = np.tan(HALF_FOV_X), np.tan(HALF_FOV_Y)
+    rows_C = [([1, 0, -tx], 0), ([-1, 0, -tx], 0), ([0, 1, -ty], 0), ([0, -1, -ty], 0),
+              ([0, 0, -1], Z_NEAR), ([0, 0, 1], -Z_FAR)]
+    R, o = X_WC.rotation().matrix(), X_WC.translation()
+    rows = []
+    for a_C, b in rows_C:
+        a = R @ np.array(a_C, float)
+        rows.append([*(a / np.linalg.norm(a)), (b - a @ o) / np.linalg.norm(a)])
+    return np.array(rows)
+
+
+def box_halfspaces(lo, hi):
+    rows = []
+    for k in range(3):
+        e = np.eye(3)[k]
+        rows += [[*e, -hi[k]], [*(-e), lo[k]]]
+    return np.array(rows)
+
+
+def camera_frame_coordinates(X_WC, points):
+    return (points - X_WC.translation()) @ X_WC.rotation().matrix()
+
+
+def test_one_camera_in_an_empty_cell_sees_exactly_its_frustum(load_cell):
+    scenario = empty_cell(load_cell)
+    X_WC = camera_pose_in_world([-0.5, 1.0, 1.3], np.radians(10), np.radians(25))
+    grid, labels = labels_of(scenario, [X_WC])
+    # Nothing to hide behind: every voxel is covered or out of sight.
+    assert not np.any(labels == OCCLUDED)
+
+    # Exact volume of box and frustum, a convex polytope (scipy, not our code).
+    halfspaces = np.vstack([frustum_halfspaces(X_WC), box_halfspaces(grid.min, grid.max)])
+    inside = X_WC.translation() + 2.0 * X_WC.rotation().matrix()[:, 2]
+    exact = ConvexHull(HalfspaceIntersection(halfspaces, inside).intersections).volume
+    out_of_sight_exact = grid.volume - exact
+
+    volumes = grid.volumes()
+    measured = volumes[labels == OUT_OF_SIGHT].sum()
+    # Voxels whose centre is within half a voxel diagonal of a frustum plane are
+    # the only ones that can be classified differently from their volume's share.
+    centres = grid.centres()
+    distances = centres @ halfspaces[:6, :3].T + halfspaces[:6, 3]
+    band = np.any(np.abs(distances) < np.sqrt(3) / 2 * grid.size, axis=1)
+    assert abs(measured - out_of_sight_exact) <= volumes[band].sum()
+    assert volumes[band].sum() < 0.1 * exact  # the bound is tight enough to mean something
+    # Voxel by voxel: centres clearly inside the frustum are seen, clearly outside are not.
+    clearly_in = np.all(distances < -1e-6, axis=1)
+    clearly_out = np.any(distances > 1e-6, axis=1)
+    assert np.all(labels[clearly_in] == COVERED)
+    assert np.all(labels[clearly_out] == OUT_OF_SIGHT)
+
+
+def ray_hits_box(origin, targets, lo, hi):
+    """Slab test for rays origin + t (target - origin): (t_enter, t_exit) per target."""
+    direction = targets - origin
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (lo - origin) / direction
+        t2 = (hi - origin) / direction
+    t_enter = np.nanmax(np.minimum(t1, t2), axis=1)
+    t_exit = np.nanmin(np.maximum(t1, t2), axis=1)
+    return t_enter, t_exit
+
+
+BOX_CENTRE = np.array([1.0, 1.0, 0.8])
+BOX_SIZE = np.array([0.4, 0.5, 0.3])
+
+
+def box_cell(load_cell, box_model):
+    box = box_model(BOX_SIZE)
+    return empty_cell(load_cell, f"""[
+          {{add_model: {{name: box, file: {box}}}}},
+          {{add_weld: {{parent: world, child: box::base,
+                       X_PC: {{translation: {BOX_CENTRE.tolist()}}}}}}}]""")
+
+
+def shadow_bounds(grid, X_WC, model_f, rendered_f):
+    """(exact, may, must): independent predictions of one camera's shadow of the box.
+
+    exact: the segment from the camera to the voxel centre meets the box.
+    A voxel's pooled pixel holds the nearest depth of rendered rays within one
+    low-resolution plus one rendered pixel of the voxel's ray (min-pooling blocks
+    plus rasterization), i.e. within dxy = 1/f_low + 1/f_rendered in image
+    coordinates, so within e = z_max * |dxy| in space at the box. Hence
+    may (superset): the voxel's ray meets the box grown by e, beyond its nearest depth;
+    must (subset): the ray meets the box shrunk by e, beyond its farthest depth plus
+    the tolerance.
+    """
+    centres = grid.centres()
+    o = X_WC.translation()
+    lo, hi = BOX_CENTRE - BOX_SIZE / 2, BOX_CENTRE + BOX_SIZE / 2
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])
+    box_z = camera_frame_coordinates(X_WC, corners)[:, 2]
+    dxy = np.hypot(1 / model_f[0] + 1 / rendered_f[0], 1 / model_f[1] + 1 / rendered_f[1])
+    e = box_z.max() * dxy
+    z_voxel = camera_frame_coordinates(X_WC, centres)[:, 2]
+    t_in, t_out = ray_hits_box(o, centres, lo, hi)
+    exact = (t_in <= t_out) & (t_out > 0) & (t_in <= 1)
+    t_in, t_out = ray_hits_box(o, centres, lo - e, hi + e)
+    may = (t_in <= t_out) & (t_out > 0) & (z_voxel > box_z.min())
+    t_in, t_out = ray_hits_box(o, centres, lo + e, hi - e)
+    must = (t_in <= t_out) & (t_out > 0) & (z_voxel > box_z.max() + grid.size / 2)
+    return exact, may, must
+
+
+def focal_lengths(scenario):
+    from drake_occl.depth_camera import DepthCameraModel
+    model = DepthCameraModel.from_camera_config(scenario.camera, scenario.downsample)
+    W = model.rendered_width
+    scale = model.width / W
+    return (model.fx, model.fy), (model.fx / scale, model.fy / (model.height / model.rendered_height))
+
+
+def test_a_box_casts_the_shadow_that_ray_casting_predicts(load_cell, box_model):
+    scenario = box_cell(load_cell, box_model)
+    X_WC = camera_pose_in_world([-0.4, 1.1, 1.1], 0.0, np.radians(12))
+    grid, labels = labels_of(scenario, [X_WC])
+    exact, may, must = shadow_bounds(grid, X_WC, *focal_lengths(scenario))
+    occluded = labels == OCCLUDED
+    assert np.all(occluded[must]), "voxels surely behind the box must be occluded"
+    assert not np.any(occluded & ~may), "voxels surely clear of the box must not be occluded"
+    volumes = grid.volumes()
+    assert abs(volumes[occluded].sum() - volumes[exact].sum()) <= volumes[may & ~must].sum()
+    # The bound is narrower than the shadow itself, so the test has teeth.
+    assert volumes[must].sum() > 0.5 * volumes[exact].sum()
+
+
+def test_a_second_camera_sees_behind_the_box(load_cell, box_model):
+    scenario = box_cell(load_cell, box_model)
+    front = camera_pose_in_world([-0.4, 1.1, 1.1], 0.0, np.radians(12))
+    back = camera_pose_in_world([3.5, 0.9, 1.4], np.pi, np.radians(20))
+    grid, one = labels_of(scenario, [front])
+    _, two = labels_of(scenario, [front, back])
+    focal = focal_lengths(scenario)
+    _, _, must_front = shadow_bounds(grid, front, *focal)
+    _, may_back, _ = shadow_bounds(grid, back, *focal)
+    # In the back camera's frustum (with a margin) and clear of its shadow.
+    distances = grid.centres() @ frustum_halfspaces(back)[:, :3].T + frustum_halfspaces(back)[:, 3]
+    seen_by_back = np.all(distances < -grid.size, axis=1) & ~may_back
+    revealed = must_front & seen_by_back
+    assert revealed.sum() > 100
+    assert np.all(two[revealed] == COVERED)
+    # A camera more never hides anything.
+    assert np.all(two[one == COVERED] == COVERED)
+    assert grid.volumes()[two == OCCLUDED].sum() < grid.volumes()[one == OCCLUDED].sum()
+
+
+class TestDepthSemantics:
+    """DESIGN section 4, one rule at a time, on a camera looking along +x."""
+
+    @pytest.fixture
+    def setup(self):
+        from tests.test_depth_camera import d435_model
+        model = d435_model()
+        # One column of voxels straight ahead, at x = 0.05 .. 5.95.
+        grid = VoxelGrid([0.0, -0.05, -0.05], [6.0, 0.05, 0.05], 0.1)
+        X_WC = camera_pose_in_world([0.0, 0.0, 0.0], 0.0, 0.0)
+        return model, grid, X_WC
+
+    def classify(self, setup, value):
+        model, grid, X_WC = setup
+        depth = np.full((model.height, model.width), value, np.float32)
+        fused = classify_voxels(grid, model, [X_WC], [depth], 0.05)
+        fixed = FixedCameraClassifier(grid, model, [X_WC], 0.05).classify([depth])
+        np.testing.assert_array_equal(fused, fixed)
+        return dict(zip(np.round(grid.axes[0], 2), fused))
+
+    def test_nothing_seen_means_free_up_to_the_range(self, setup):
+        for value in (np.inf, 7.5):
+            labels = self.classify(setup, value)
+            assert labels[0.05] == OUT_OF_SIGHT  # closer than z_near
+            assert all(labels[x] == COVERED for x in (0.15, 2.05, 4.95))
+            assert labels[5.05] == OUT_OF_SIGHT  # beyond z_far
+
+    def test_no_measurement_hides_everything_behind(self, setup):
+        for value in (0.0, np.nan, 0.05):
+            labels = self.classify(setup, value)
+            assert all(labels[x] == OCCLUDED for x in (0.15, 2.05, 4.95))
+
+    def test_surface_with_half_voxel_tolerance(self, setup):
+        labels = self.classify(setup, 2.02)
+        # 3 cm behind the surface is within the 5 cm tolerance, 13 cm is not.
+        assert labels[1.95] == COVERED and labels[2.05] == COVERED
+        assert labels[2.15] == OCCLUDED
+
+    def test_outside_the_field_of_view_is_out_of_sight(self, setup):
+        model, _, _ = setup
+        grid = VoxelGrid([1.0, -2.0, -0.05], [1.1, 2.0, 0.05], 0.1)
+        X_WC = camera_pose_in_world([0.0, 0.0, 0.0], 0.0, 0.0)
+        depth = np.full((model.height, model.width), np.inf, np.float32)
+        labels = classify_voxels(grid, model, [X_WC], [depth], 0.05)
+        y = grid.axes[1]
+        inside = np.abs(y) / 1.05 < np.tan(HALF_FOV_X)
+        np.testing.assert_array_equal(labels, np.where(inside, COVERED, OUT_OF_SIGHT))
