@@ -1,4 +1,8 @@
-"""A deployed cell: the cell diagram with mounted cameras wired to an OcclusionDetector."""
+"""A deployed cell: the cell diagram with mounted cameras wired to an OcclusionDetector.
+
+The cell is kinematic: gravity is off and nothing is actuated, so a Simulator
+advancing the diagram keeps every robot where its positions were set.
+"""
 
 from pydrake.systems.framework import DiagramBuilder
 
@@ -18,6 +22,7 @@ def build_deployed_cell(scenario, layout, builder=None):
     owns_builder = builder is None
     builder = builder or DiagramBuilder()
     cell = build_cell_diagram(scenario, [c.name for c in layout.cameras], builder)
+    cell.plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     X_WCs = [camera_transform(c) for c in layout.cameras]
     cell.set_default_camera_poses(X_WCs)
     detector = builder.AddNamedSystem("occlusion_detector", OcclusionDetector(

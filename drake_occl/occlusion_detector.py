@@ -3,8 +3,10 @@
 The detector takes each camera's depth image, pools it to detection resolution
 (min-pooling) and classifies the work space's voxels. The cameras do not move,
 so the voxel projection (and with it the out-of-sight set) is computed once at
-construction; the labels are a cache entry that depends on the depth inputs
-only, so nothing is recomputed until a depth image changes.
+construction. The labels are a cache entry that depends on the depth inputs
+only; Drake refreshes it whenever the scene may have changed (a new time, new
+positions), and the detector then classifies again only if some pooled depth
+image really differs from the last one it classified.
 """
 
 import numpy as np
@@ -33,7 +35,7 @@ class OcclusionDetector(LeafSystem):
     Output ``statistics``: [covered, occluded, out_of_sight, uncovered] in m3, the
     uncovered percentage, then the covered ratio of each critical region.
 
-    ``calc_count`` counts the label computations, which shows the caching at work.
+    ``classify_count`` counts the classifications run, which shows the caching at work.
     """
 
     def __init__(self, grid, camera_model, cameras, critical_regions=(), tolerance=None):
@@ -63,7 +65,10 @@ class OcclusionDetector(LeafSystem):
         self._statistics_port = self.DeclareVectorOutputPort(
             "statistics", BasicVector(num_stats), self._calc_statistics,
             prerequisites_of_calc={self._labels_cache.ticket()})
-        self.calc_count = 0
+        self.classify_count = 0
+        # The last pooled depth images classified and their labels. A pure
+        # function of the images (the cameras are fixed), so any context may reuse it.
+        self._last_classified = None
 
     @property
     def out_of_sight(self) -> np.ndarray:
@@ -84,9 +89,12 @@ class OcclusionDetector(LeafSystem):
         return self._statistics_port
 
     def _calc_labels(self, context, value):
-        self.calc_count += 1
         depths = [self.camera_model.pool(port.Eval(context).data) for port in self._depth_ports]
-        value.set_value(self._classifier.classify(depths))
+        last = self._last_classified
+        if last is None or not all(map(np.array_equal, depths, last[0])):
+            self.classify_count += 1
+            last = self._last_classified = (depths, self._classifier.classify(depths))
+        value.set_value(last[1])
 
     def _labels(self, context):
         return self._labels_cache.Eval(context)

@@ -10,6 +10,7 @@ reports it.
 import dataclasses
 
 import numpy as np
+
 from drake_occl.errors import InputError
 
 MAX_TRIES_PER_POSE = 2000
@@ -121,10 +122,11 @@ def scenario_poses(cell, scenario) -> dict[str, list[LabeledPose]]:
         field = f"scenarios[{i}]"
         poses = []
         for j, pose in enumerate(entry.poses):
+            where = f"{field}.poses[{j}]"
             if isinstance(pose, str):
-                poses.append(LabeledPose(pose, resolver.named(scenario, pose, f"{field}.poses[{j}]")))
+                poses.append(LabeledPose(pose, resolver.named(scenario, pose, where)))
             else:
-                poses.append(LabeledPose(f"pose_{j}", resolver.positions(pose, f"{field}.poses[{j}]")))
+                poses.append(LabeledPose(f"pose_{j}", resolver.positions(pose, where)))
         if entry.random is not None:
             sampler = sampler or RandomPoseSampler(cell)
             poses.extend(random_poses(resolver, sampler, scenario, entry.random, f"{field}.random"))

@@ -88,8 +88,8 @@ class PoseScenario:
 
     name: str = ""
     aggregate: str = "worst"
-    poses: list[typing.Union[Pose, str]] = dataclasses.field(default_factory=list)
-    random: typing.Optional[RandomPoses] = None
+    poses: list[Pose | str] = dataclasses.field(default_factory=list)
+    random: RandomPoses | None = None
 
 
 @dataclasses.dataclass
@@ -149,11 +149,14 @@ def _resolve_model_files(scenario, folder):
             field = f"directives[{i}].{kind}.file"
             if "://" not in item.file:
                 item.file = (folder / item.file).resolve().as_uri()
-            try:
-                local = package_map.ResolveUrl(item.file)
-            except Exception as error:
-                raise InputError(scenario.source, field, first_line(error)) from None
-            if not Path(local).is_file():
+            if item.file.startswith("file://"):
+                local = Path(item.file[len("file://"):])
+            else:
+                try:
+                    local = Path(package_map.ResolveUrl(item.file))
+                except Exception as error:
+                    raise InputError(scenario.source, field, first_line(error)) from None
+            if not local.is_file():
                 raise InputError(scenario.source, field, f"no such model file '{local}'")
 
 
@@ -211,12 +214,14 @@ def _check_camera(scenario):
 
 def _check_placement(src, placement):
     if placement.count < 1:
-        raise InputError(src, "placement.count", f"needs at least one camera, got {placement.count}")
+        raise InputError(
+            src, "placement.count", f"needs at least one camera, got {placement.count}")
     for key in ("x", "y", "pitch_deg", "yaw_deg"):
         bounds = getattr(placement, key)
         if len(bounds) != 2 or bounds[0] > bounds[1]:
             raise InputError(
-                src, f"placement.{key}", f"expected bounds [min, max] with min <= max, got {bounds}")
+                src, f"placement.{key}",
+                f"expected bounds [min, max] with min <= max, got {bounds}")
 
 
 def _check_pose_scenarios(scenario):
@@ -241,10 +246,12 @@ def _check_pose_scenarios(scenario):
                 raise InputError(
                     src, f"{field}.random.moving", f"expected 'one' or 'all', got '{rnd.moving}'")
             if rnd.count < 1:
-                raise InputError(src, f"{field}.random.count", f"must be at least 1, got {rnd.count}")
+                raise InputError(
+                    src, f"{field}.random.count", f"must be at least 1, got {rnd.count}")
             if rnd.hold not in scenario.named_poses and rnd.hold != "ready":
                 raise InputError(
                     src, f"{field}.random.hold", f"unknown pose name '{rnd.hold}' for the robots "
                     "that do not move")
         if not entry.poses and entry.random is None:
-            raise InputError(src, field, f"scenario '{entry.name}' has no poses and no random block")
+            raise InputError(
+                src, field, f"scenario '{entry.name}' has no poses and no random block")

@@ -14,8 +14,8 @@ camera:
   z_near: 0.1
   z_far: 5.0
   renderer_class: !RenderEngineVtkParams {}
-downsample: [116, 87]
 """
+DOWNSAMPLE = "downsample: [116, 87]\n"
 
 BOX_SDF = """\
 <?xml version="1.0"?>
@@ -34,12 +34,15 @@ BOX_SDF = """\
 def write_cell(tmp_path):
     """write_cell(yaml, name=...) -> path of a scenario file in a fresh folder.
 
-    The D435 camera block is added unless the text has a ``camera:`` block.
+    The D435 camera and its 116x87 downsampling are added unless the text has
+    ``camera:`` or ``downsample:`` blocks.
     """
     def write(text, name="cell.yaml"):
         text = textwrap.dedent(text)
         if "camera:" not in text:
             text += D435
+        if "downsample:" not in text:
+            text += DOWNSAMPLE
         path = tmp_path / name
         path.write_text(text)
         return path

@@ -34,7 +34,9 @@ def test_min_pool_keeps_the_nearest_surface_of_every_block():
     assert np.all(pooled[rows[:, None], cols[None, :]] <= depth)
     # And every pooled value is the depth of some rendered pixel of its block.
     for v, u in [(0, 0), (40, 57), (86, 115)]:
-        block = depth[v * 480 // 87: -(-(v + 1) * 480 // 87), u * 640 // 116: -(-(u + 1) * 640 // 116)]
+        rows = slice(v * 480 // 87, -(-(v + 1) * 480 // 87))
+        cols = slice(u * 640 // 116, -(-(u + 1) * 640 // 116))
+        block = depth[rows, cols]
         assert pooled[v, u] == block.min()
 
 

@@ -143,9 +143,8 @@ def shadow_bounds(grid, X_WC, model_f, rendered_f):
 def focal_lengths(scenario):
     from drake_occl.depth_camera import DepthCameraModel
     model = DepthCameraModel.from_camera_config(scenario.camera, scenario.downsample)
-    W = model.rendered_width
-    scale = model.width / W
-    return (model.fx, model.fy), (model.fx / scale, model.fy / (model.height / model.rendered_height))
+    sx, sy = model.width / model.rendered_width, model.height / model.rendered_height
+    return (model.fx, model.fy), (model.fx / sx, model.fy / sy)
 
 
 def test_a_box_casts_the_shadow_that_ray_casting_predicts(load_cell, box_model):

@@ -1,0 +1,123 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from drake_occl.cli import main
+
+ROOT = Path(__file__).parents[1]
+CELL = ROOT / "scenarios" / "three_arm_cell.yaml"
+LAYOUTS = {n: ROOT / "scenarios" / "layouts" / f"manual_{n}.yaml" for n in (4, 5, 6)}
+
+
+def detect_json(capsys, *args):
+    assert main(["detect", *map(str, args), "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.fixture(scope="module")
+def manual_results():
+    """detect --json on the default cell with each manual layout, by camera count."""
+    results = {}
+    for n, layout in LAYOUTS.items():
+        out = subprocess.run(
+            [sys.executable, "-m", "drake_occl.cli", "detect", str(CELL), "--layout", str(layout),
+             "--json"], check=True, capture_output=True, text=True).stdout
+        results[n] = json.loads(out)
+    return results
+
+
+def test_detect_json_on_the_default_cell(manual_results):
+    result = manual_results[4]
+    ws = result["workspace"]
+    assert ws["volume_m3"] == pytest.approx(4.0 * 3.35 * 2.0)
+    assert ws["voxels"] == 80 * 67 * 40 and ws["voxel_size"] == 0.05
+    assert [s["name"] for s in result["scenarios"]] == ["ready", "one_moves", "all_move"]
+    for scenario in result["scenarios"]:
+        assert scenario["aggregate"] == "worst"
+        poses = scenario["poses"]
+        assert len(poses) == (1 if scenario["name"] == "ready" else 10)
+        for pose in poses:
+            total = pose["covered_m3"] + pose["occluded_m3"] + pose["out_of_sight_m3"]
+            assert total == pytest.approx(ws["volume_m3"], rel=1e-9)
+            assert set(pose["critical"]) == {"shared_table"}
+        worst = min(poses, key=lambda p: p["covered_m3"])
+        assert scenario["covered_m3"] == worst["covered_m3"]
+        assert scenario["uncovered_m3"] == pytest.approx(ws["volume_m3"] - worst["covered_m3"])
+        assert scenario["uncovered_pct"] == pytest.approx(
+            100 * scenario["uncovered_m3"] / ws["volume_m3"])
+
+
+def test_more_cameras_never_cover_less(manual_results):
+    # A voxel is covered when any camera covers it: adding cameras is monotone.
+    for fewer, more in ((4, 5), (5, 6)):
+        for a, b in zip(manual_results[fewer]["scenarios"], manual_results[more]["scenarios"]):
+            for pa, pb in zip(a["poses"], b["poses"]):
+                assert pb["covered_m3"] >= pa["covered_m3"] - 1e-9
+                assert pb["out_of_sight_m3"] <= pa["out_of_sight_m3"] + 1e-9
+    six = manual_results[6]["scenarios"][0]
+    assert six["uncovered_pct"] < manual_results[4]["scenarios"][0]["uncovered_pct"]
+
+
+def test_detect_prints_a_table(capsys, load_cell, tmp_path):
+    layout = tmp_path / "layout.yaml"
+    layout.write_text("cameras: [{name: c, position: [0, 0, 1], yaw_deg: 45, pitch_deg: 20}]\n")
+    cell = load_cell("""
+        workspace: {min: [0, 0, 0], max: [1, 1, 1], voxel_size: 0.1}
+        scenarios: [{name: empty, poses: [{}]}]
+        """)
+    assert main(["detect", cell.source, "--layout", str(layout), "--voxel-size", "0.2"]) == 0
+    out = capsys.readouterr().out
+    assert "scenario empty (worst of 1 poses)" in out and "voxels of 0.2 m" in out
+    assert detect_json(capsys, cell.source, "--layout", layout)["workspace"]["voxel_size"] == 0.1
+
+
+ARM_CELL = """
+directives:
+  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
+  - add_weld: {parent: world, child: arm::base}
+workspace: {min: [-1, -1, 0], max: [1, 1, 1.5], voxel_size: 0.1}
+critical_regions: [{name: r, min: [0, 0, 0], max: [0.5, 0.5, 0.5]}]
+scenarios: [{name: s, poses: [{arm: [0, 0, 0, 0, 0, 0]}]}]
+"""
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda t: t, None),  # the cell itself is fine
+    (lambda t: t + "colour: red\n", "colour"),
+    (lambda t: t.replace("voxel_size: 0.1", "voxel_size: tiny"), "workspace"),
+    (lambda t: t.replace("voxel_size: 0.1", "voxel_size: 0"), "workspace.voxel_size"),
+    (lambda t: t.replace("[0, 0, 0, 0, 0, 0]", "[0, 0, 0, 0, 9, 0]"),
+     "scenarios[0].poses[0].arm[4]: joint position 9 is outside the limits"),
+    (lambda t: t.replace("{arm:", "{robot:"), "unknown model instance 'robot'"),
+    (lambda t: t.replace("max: [0.5, 0.5, 0.5]", "max: [0.5, 0.5, 2.5]"),
+     "critical_regions[0]: region 'r' lies outside the work space"),
+])
+def test_bad_input_exits_2_with_one_line(capsys, write_cell, tmp_path, edit, words):
+    layout = tmp_path / "layout.yaml"
+    layout.write_text("cameras: [{name: c, position: [0, 0, 2], pitch_deg: 90}]\n")
+    path = write_cell(edit(ARM_CELL))
+    status = main(["detect", str(path), "--layout", str(layout)])
+    err = capsys.readouterr().err
+    if words is None:
+        assert status == 0 and err == ""
+        return
+    assert status == 2
+    assert err.count("\n") == 1 and str(path) in err and words in err
+
+
+def test_missing_files_and_bad_options_from_the_shell(tmp_path):
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "drake_occl.cli", "detect", *map(str, args)],
+                              capture_output=True, text=True)
+    for args, words in [
+        ((tmp_path / "none.yaml", "--layout", LAYOUTS[4]), "none.yaml: no such scenario file"),
+        ((CELL, "--layout", tmp_path / "none.yaml"), "none.yaml: no such layout file"),
+        ((CELL, "--layout", LAYOUTS[4], "--voxel-size", "-1"), "--voxel-size: must be positive"),
+    ]:
+        result = run(*args)
+        assert result.returncode == 2, result.stderr
+        assert words in result.stderr and "Traceback" not in result.stderr
+        assert result.stdout == ""
