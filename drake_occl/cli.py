@@ -33,6 +33,8 @@ def _parser():
     detect.add_argument("--voxel-size", type=_positive_float,
                         help="voxel edge [m], overrides the scenario's workspace.voxel_size")
     detect.add_argument("--json", action="store_true", help="print one JSON object")
+    detect.add_argument("--map", metavar="PNG",
+                        help="also save top-down maps of the worst pose of each scenario")
     detect.set_defaults(run=_detect)
     return parser
 
@@ -46,7 +48,13 @@ def _detect(args):
     scenario = load_scenario(args.scenario, voxel_size=args.voxel_size)
     layout = load_layout(args.layout)
     evaluator = LayoutEvaluator(scenario, len(layout.cameras))
-    results = evaluator.evaluate_layout(layout)
+    results = evaluator.evaluate_layout(layout, keep_labels=bool(args.map))
+    if args.map:
+        from drake_occl.coverage_map import save_coverage_maps
+        panels = [(f"{r.name}: {r.worst_pose.pose}, {r.worst_pose.stats.uncovered_pct:.2f} % "
+                   "uncovered", r.worst_pose.labels) for r in results]
+        save_coverage_maps(args.map, evaluator.grid, panels, layout.cameras,
+                           scenario.critical_regions)
     if args.json:
         print(json.dumps(detection_json(evaluator.grid, results)))
     else:

@@ -20,8 +20,11 @@ from drake_occl.voxel_grid import VoxelGrid
 
 @dataclasses.dataclass
 class PoseResult:
+    """A pose's coverage; ``labels`` (grid.count,) uint8 when they were asked for."""
+
     pose: str
     stats: CoverageStats
+    labels: np.ndarray | None = None
 
 
 @dataclasses.dataclass
@@ -33,10 +36,15 @@ class ScenarioResult:
     poses: list[PoseResult]
 
     @property
+    def worst_pose(self) -> PoseResult:
+        """The pose with the least covered volume."""
+        return min(self.poses, key=lambda p: p.stats.covered_m3)
+
+    @property
     def summary(self) -> CoverageStats:
-        stats = [p.stats for p in self.poses]
         if self.aggregate == "worst":
-            return min(stats, key=lambda s: s.covered_m3)
+            return self.worst_pose.stats
+        stats = [p.stats for p in self.poses]
         return CoverageStats(
             covered_m3=float(np.mean([s.covered_m3 for s in stats])),
             occluded_m3=float(np.mean([s.occluded_m3 for s in stats])),
@@ -71,14 +79,18 @@ class LayoutEvaluator:
         self.cell.set_positions(self.context, q)
         return classifier.classify(self.cell.pooled_depths(self.context))
 
-    def evaluate(self, X_WCs) -> list[ScenarioResult]:
+    def evaluate(self, X_WCs, keep_labels=False) -> list[ScenarioResult]:
         """Every scenario's coverage with cameras at X_WCs (one per sensor)."""
         classifier = self.classifier(X_WCs)
+
+        def pose_result(pose):
+            labels = self.labels(classifier, pose.q)
+            return PoseResult(pose.name, self.coverage.stats(labels),
+                              labels if keep_labels else None)
         return [
             ScenarioResult(entry.name, entry.aggregate, [
-                PoseResult(pose.name, self.coverage.stats(self.labels(classifier, pose.q)))
-                for pose in self.poses[entry.name]])
+                pose_result(pose) for pose in self.poses[entry.name]])
             for entry in self.scenario.scenarios]
 
-    def evaluate_layout(self, layout) -> list[ScenarioResult]:
-        return self.evaluate([camera_transform(camera) for camera in layout.cameras])
+    def evaluate_layout(self, layout, keep_labels=False) -> list[ScenarioResult]:
+        return self.evaluate([camera_transform(c) for c in layout.cameras], keep_labels)

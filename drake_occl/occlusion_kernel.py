@@ -10,7 +10,9 @@ Two forms share the depth semantics of :func:`depth_thresholds`:
 - :class:`FixedCameraClassifier` for installed cameras: the projection of every
   voxel (pixel and optical depth) is computed once, each frame only compares.
 
-The loops are compiled with numba and run in parallel over voxel slices.
+Optical depths are compared in float32, the precision of Drake's depth images,
+so that both forms give identical labels. The loops are compiled with numba and
+run in parallel over voxel slices.
 """
 
 import numba
@@ -85,7 +87,7 @@ def _classify_fused(xs, ys, zs, R_CW, p_CW, fx, fy, cx, cy, width, height, z_nea
                     if v < 0.0 or v >= height:
                         continue
                     label = OCCLUDED
-                    if z <= thresholds[c, int(v) * width + int(u)]:
+                    if np.float32(z) <= thresholds[c, int(v) * width + int(u)]:
                         label = COVERED
                         break
                 labels[base + iz] = label

@@ -1,0 +1,64 @@
+"""Top-down pictures of coverage: where, over the floor plan, space is hidden.
+
+Each map shades every (x, y) column of the voxel grid by the share of its
+volume that is occluded (magenta) or out of sight (grey), and marks the
+cameras and the critical regions, so a cell designer sees at a glance which
+parts of the cell a layout leaves unwatched.
+"""
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from drake_occl.occlusion_kernel import OCCLUDED, OUT_OF_SIGHT  # noqa: E402
+
+
+def column_fractions(grid, labels):
+    """(nx, ny) float64 occluded and out-of-sight volume fractions of each column."""
+    volumes = grid.volumes().reshape(grid.shape)
+    labels = labels.reshape(grid.shape)
+    total = volumes.sum(axis=2)
+    return tuple((volumes * (labels == label)).sum(axis=2) / total
+                 for label in (OCCLUDED, OUT_OF_SIGHT))
+
+
+def draw_coverage_map(ax, grid, labels, cameras=(), regions=(), title=""):
+    """Draws one map on a matplotlib Axes; ``cameras``: CameraPose entries."""
+    occluded, out_of_sight = column_fractions(grid, labels)
+    rgb = np.ones(grid.shape[:2] + (3,))
+    rgb -= out_of_sight[..., None] * np.array([0.55, 0.55, 0.55])
+    rgb -= occluded[..., None] * np.array([0.0, 0.9, 0.0])
+    extent = (grid.min[0], grid.max[0], grid.min[1], grid.max[1])
+    ax.imshow(np.clip(rgb, 0, 1).transpose(1, 0, 2), origin="lower", extent=extent,
+              interpolation="nearest")
+    for region in regions:
+        ax.add_patch(Rectangle(region.min[:2], region.max[0] - region.min[0],
+                               region.max[1] - region.min[1], fill=False, ec="tab:blue", lw=1.5))
+    for camera in cameras:
+        x, y = camera.position[:2]
+        yaw = np.radians(camera.yaw_deg)
+        reach = 0.4 * np.cos(np.radians(camera.pitch_deg)) + 0.05
+        ax.plot(x, y, "s", color="tab:red", ms=6)
+        ax.annotate("", (x + reach * np.cos(yaw), y + reach * np.sin(yaw)), (x, y),
+                    arrowprops={"arrowstyle": "->", "color": "tab:red"})
+    ax.set_xlim(grid.min[0] - 0.2, grid.max[0] + 0.2)
+    ax.set_ylim(grid.min[1] - 0.2, grid.max[1] + 0.2)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title, fontsize=9)
+
+
+def save_coverage_maps(path, grid, panels, cameras=(), regions=()):
+    """Writes a PNG with one map per (title, labels) panel."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), squeeze=False)
+    for ax, (title, labels) in zip(axes[0], panels):
+        draw_coverage_map(ax, grid, labels, cameras, regions, title)
+    fig.text(0.01, 0.01, "magenta: occluded share of the column, grey: out of sight, "
+             "red: cameras, blue: critical regions", fontsize=8)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
