@@ -167,12 +167,7 @@ def _check(scenario):
     _check_box(src, "workspace", ws.min, ws.max)
     if not ws.voxel_size > 0:
         raise InputError(src, "workspace.voxel_size", f"must be positive, got {ws.voxel_size}")
-    names = set()
-    for i, region in enumerate(scenario.critical_regions):
-        field = f"critical_regions[{i}]"
-        if not region.name or region.name in names:
-            raise InputError(src, f"{field}.name", f"needs a unique name, got '{region.name}'")
-        names.add(region.name)
+    for field, region in _named_entries(src, "critical_regions", scenario.critical_regions):
         _check_box(src, field, region.min, region.max)
         tol = 1e-9
         for axis in range(3):
@@ -188,6 +183,17 @@ def _check(scenario):
         raise InputError(src, "optimizer.population", f"must be at least 2, got {opt.population}")
     if opt.generations < 1:
         raise InputError(src, "optimizer.generations", f"must be at least 1, got {opt.generations}")
+
+
+def _named_entries(src, list_field, entries):
+    """Yields (field, entry) of a list whose entries need unique, non-empty names."""
+    names = set()
+    for i, entry in enumerate(entries):
+        field = f"{list_field}[{i}]"
+        if not entry.name or entry.name in names:
+            raise InputError(src, f"{field}.name", f"needs a unique name, got '{entry.name}'")
+        names.add(entry.name)
+        yield field, entry
 
 
 def _check_box(src, field, lo, hi):
@@ -226,12 +232,7 @@ def _check_placement(src, placement):
 
 def _check_pose_scenarios(scenario):
     src = scenario.source
-    names = set()
-    for i, entry in enumerate(scenario.scenarios):
-        field = f"scenarios[{i}]"
-        if not entry.name or entry.name in names:
-            raise InputError(src, f"{field}.name", f"needs a unique name, got '{entry.name}'")
-        names.add(entry.name)
+    for field, entry in _named_entries(src, "scenarios", scenario.scenarios):
         if entry.aggregate not in ("worst", "mean"):
             raise InputError(
                 src, f"{field}.aggregate", f"expected 'worst' or 'mean', got '{entry.aggregate}'")
