@@ -36,6 +36,42 @@ def _parser():
     detect.add_argument("--map", metavar="PNG",
                         help="also save top-down maps of the worst pose of each scenario")
     detect.set_defaults(run=_detect)
+
+    optimize = commands.add_parser(
+        "optimize", help="search camera layouts with NSGA-II over the scenarios (Section IV)")
+    optimize.add_argument("scenario", help="scenario file (YAML)")
+    optimize.add_argument("--out", required=True, help="folder for the results")
+    optimize.add_argument("--cameras", type=int, help="number of cameras (placement.count)")
+    optimize.add_argument("--generations", type=int, help="(optimizer.generations)")
+    optimize.add_argument("--population", type=int, help="(optimizer.population)")
+    optimize.add_argument("--seed", type=int, help="(optimizer.seed)")
+    optimize.add_argument("--voxel-size", type=_positive_float, help="voxel edge [m]")
+    optimize.add_argument("--workers", type=int, default=1,
+                          help="evaluate each generation in this many processes")
+    optimize.add_argument("--dask", metavar="ADDRESS",
+                          help="evaluate on the Dask cluster whose scheduler is at ADDRESS")
+    optimize.add_argument("--resume", action="store_true",
+                          help="continue the run whose checkpoint is in --out")
+    optimize.add_argument("--single", metavar="NAME",
+                          help="optimize this one scenario alone with a single-objective GA")
+    optimize.add_argument("--no-warm-start", dest="warm_start", action="store_false",
+                          help="do not start from the manual layouts in layouts/ next to the "
+                          "scenario file")
+    optimize.set_defaults(run=_optimize)
+
+    report = commands.add_parser(
+        "report", help="uncovered volume of layouts per scenario and on unseen random poses")
+    report.add_argument("scenario", help="scenario file (YAML)")
+    report.add_argument("--layout", action="append", required=True,
+                        help="layout file (YAML); repeat for more")
+    report.add_argument("--random-poses", type=int, default=25,
+                        help="valid random poses that belong to no scenario (default 25)")
+    report.add_argument("--seed", type=int, default=2024, help="seed of the random poses")
+    report.add_argument("--voxel-size", type=_positive_float, help="voxel edge [m]")
+    output = report.add_mutually_exclusive_group()
+    output.add_argument("--markdown", action="store_true", help="print a markdown table")
+    output.add_argument("--json", action="store_true", help="print one JSON object")
+    report.set_defaults(run=_report)
     return parser
 
 
@@ -59,6 +95,57 @@ def _detect(args):
         print(json.dumps(detection_json(evaluator.grid, results)))
     else:
         print(detection_table(evaluator.grid, results))
+    return 0
+
+
+def _optimize(args):
+    from drake_occl.optimization import OptimizationSettings, run_optimization
+
+    settings = OptimizationSettings(
+        scenario=args.scenario, out=args.out, cameras=args.cameras,
+        generations=args.generations, population=args.population, seed=args.seed,
+        voxel_size=args.voxel_size, workers=args.workers, dask=args.dask, resume=args.resume,
+        single=args.single, warm_start=args.warm_start)
+    try:
+        pareto = run_optimization(settings, progress=lambda line: print(line, file=sys.stderr))
+    except KeyboardInterrupt:
+        print(f"drake-occl optimize: interrupted; {args.out} holds the last generation's "
+              "checkpoint: continue with --resume", file=sys.stderr)
+        return 130
+    chosen = pareto["solutions"][pareto["selected"]]
+    figures = ", ".join(f"{name} {pct:.2f} %" for name, pct in chosen["uncovered_pct"].items())
+    print(f"{len(pareto['solutions'])} solutions in {args.out}/pareto.json; selected "
+          f"{chosen['file']} ({'feasible' if chosen['feasible'] else 'INFEASIBLE'}): "
+          f"uncovered {figures}")
+    for baseline in pareto["baselines"]:
+        figures = ", ".join(f"{n} {p:.2f} %" for n, p in baseline["uncovered_pct"].items())
+        print(f"baseline {baseline['file']}: uncovered {figures}")
+    return 0
+
+
+def _report(args):
+    from drake_occl.evaluation import LayoutEvaluator, unseen_random_poses
+    from drake_occl.layout import load_layout
+    from drake_occl.reports import table1_json, table1_text
+    from drake_occl.scenario import load_scenario
+
+    if args.random_poses < 0:
+        raise InputError("--random-poses", None, f"must be 0 or more, got {args.random_poses}")
+    scenario = load_scenario(args.scenario, voxel_size=args.voxel_size)
+    layouts = [(path, load_layout(path)) for path in args.layout]
+    evaluators, rows, random = {}, [], None
+    for path, layout in layouts:
+        n = len(layout.cameras)
+        evaluator = evaluators.get(n) or evaluators.setdefault(n, LayoutEvaluator(scenario, n))
+        pose_sets = [(s.name, s.aggregate, evaluator.poses[s.name]) for s in scenario.scenarios]
+        if args.random_poses:
+            random = random or unseen_random_poses(evaluator, args.random_poses, args.seed)
+            pose_sets.append(("random", "mean", random))
+        rows.append((path, n, evaluator.evaluate_layout(layout, pose_sets=pose_sets)))
+    if args.json:
+        print(json.dumps(table1_json(rows, {"count": args.random_poses, "seed": args.seed})))
+    else:
+        print(table1_text(rows, markdown=args.markdown))
     return 0
 
 

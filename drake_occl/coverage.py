@@ -1,4 +1,10 @@
-"""Coverage statistics: how much of the work space, and of each critical region, is seen."""
+"""Coverage statistics: how much of the work space, and of each critical region, is seen.
+
+A critical region's covered ratio is taken over its free space when the caller
+says which of its voxels are occupied (centre inside a robot or a fixture):
+nothing can hide inside solid geometry, so a robot reaching into a region does
+not make the region impossible to cover.
+"""
 
 import dataclasses
 
@@ -57,12 +63,21 @@ class CoverageCalculator:
     def region_names(self) -> list[str]:
         return [name for name, *_ in self._regions]
 
-    def stats(self, labels) -> CoverageStats:
-        """``labels``: (grid.count,) uint8."""
+    def region_voxels(self):
+        """(name, (K,) int64 voxel indices) of each critical region."""
+        return [(name, indices) for name, indices, *_ in self._regions]
+
+    def stats(self, labels, occupied=None) -> CoverageStats:
+        """``labels``: (grid.count,) uint8; ``occupied``: None, or per region a (K,)
+        bool mask over region_voxels() of the voxels filled by solid geometry."""
         by_label = np.bincount(labels, weights=self._volumes, minlength=3)
-        critical = {
-            name: float(weights[labels[indices] == COVERED].sum() / total)
-            for name, indices, weights, total in self._regions}
+        critical = {}
+        for k, (name, indices, weights, total) in enumerate(self._regions):
+            if occupied is not None:
+                free = ~occupied[k]
+                indices, weights, total = indices[free], weights[free], weights[free].sum()
+            seen = weights[labels[indices] == COVERED].sum()
+            critical[name] = float(seen / total) if total > 0 else 1.0
         return CoverageStats(
             covered_m3=float(by_label[COVERED]), occluded_m3=float(by_label[OCCLUDED]),
             out_of_sight_m3=float(by_label[OUT_OF_SIGHT]), workspace_m3=self.grid.volume,

@@ -14,7 +14,8 @@ from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.coverage import CoverageCalculator, CoverageStats
 from drake_occl.layout import camera_transform
 from drake_occl.occlusion_kernel import FixedCameraClassifier
-from drake_occl.poses import scenario_poses
+from drake_occl.poses import PoseResolver, RandomPoseSampler, random_poses, scenario_poses
+from drake_occl.scenario import RandomPoses
 from drake_occl.voxel_grid import VoxelGrid
 
 
@@ -64,6 +65,9 @@ class LayoutEvaluator:
         self.tolerance = 0.5 * self.grid.size
         self.coverage = CoverageCalculator(self.grid, scenario.critical_regions)
         self.poses = scenario_poses(self.cell, scenario)
+        self._region_centres = [self.grid.centres_of(indices)
+                                for _, indices in self.coverage.region_voxels()]
+        self._occupancy = {}
 
     @property
     def num_cameras(self) -> int:
@@ -79,18 +83,48 @@ class LayoutEvaluator:
         self.cell.set_positions(self.context, q)
         return classifier.classify(self.cell.pooled_depths(self.context))
 
-    def evaluate(self, X_WCs, keep_labels=False) -> list[ScenarioResult]:
-        """Every scenario's coverage with cameras at X_WCs (one per sensor)."""
+    def occupied(self, q):
+        """Per critical region, which of its voxels hold solid geometry at positions ``q``.
+
+        A voxel is occupied when its centre lies inside some collision geometry
+        (SceneGraph's signed distance to the point is not positive). Poses do not
+        depend on the cameras, so this is computed once per pose.
+        """
+        key = q.tobytes()
+        if key not in self._occupancy:
+            plant_context = self.cell.plant_context(self.context)
+            self.cell.plant.SetPositions(plant_context, q)
+            query = self.cell.plant.get_geometry_query_input_port().Eval(plant_context)
+            self._occupancy[key] = [
+                np.array([len(query.ComputeSignedDistanceToPoint(p, 0.0)) > 0 for p in centres],
+                         dtype=bool)
+                for centres in self._region_centres]
+        return self._occupancy[key]
+
+    def evaluate(self, X_WCs, keep_labels=False, pose_sets=None) -> list[ScenarioResult]:
+        """Coverage with cameras at X_WCs (one per sensor) of each scenario's poses.
+
+        ``pose_sets``: other poses to evaluate, as ScenarioResult-like (name,
+        aggregate, list of LabeledPose) triples; the scenario file's by default.
+        """
         classifier = self.classifier(X_WCs)
+        if pose_sets is None:
+            pose_sets = [(s.name, s.aggregate, self.poses[s.name]) for s in self.scenario.scenarios]
 
         def pose_result(pose):
             labels = self.labels(classifier, pose.q)
-            return PoseResult(pose.name, self.coverage.stats(labels),
+            return PoseResult(pose.name, self.coverage.stats(labels, self.occupied(pose.q)),
                               labels if keep_labels else None)
-        return [
-            ScenarioResult(entry.name, entry.aggregate, [
-                pose_result(pose) for pose in self.poses[entry.name]])
-            for entry in self.scenario.scenarios]
+        return [ScenarioResult(name, aggregate, [pose_result(pose) for pose in poses])
+                for name, aggregate, poses in pose_sets]
 
-    def evaluate_layout(self, layout, keep_labels=False) -> list[ScenarioResult]:
-        return self.evaluate([camera_transform(c) for c in layout.cameras], keep_labels)
+    def evaluate_layout(self, layout, keep_labels=False, pose_sets=None) -> list[ScenarioResult]:
+        return self.evaluate([camera_transform(c) for c in layout.cameras], keep_labels, pose_sets)
+
+
+def unseen_random_poses(evaluator, count, seed):
+    """``count`` valid random poses with every robot moving, drawn from ``seed``:
+    poses that belong to no scenario, to test layouts on (Table I, last column)."""
+    cell, scenario = evaluator.cell, evaluator.scenario
+    return random_poses(PoseResolver(cell, scenario.source), RandomPoseSampler(cell), scenario,
+                        RandomPoses(count=count, moving="all", seed=seed), "--random-poses")

@@ -79,6 +79,11 @@ def load_layout(path) -> Layout:
     return layout
 
 
+def layout_to_yaml(layout: Layout) -> str:
+    """The text of a layout file."""
+    return yaml_dump_typed(layout)
+
+
 def save_layout(path, layout: Layout):
     """Writes a layout file atomically."""
-    write_atomic(path, yaml_dump_typed(layout))
+    write_atomic(path, layout_to_yaml(layout))

@@ -38,3 +38,31 @@ def _row(name, s):
     critical = ", ".join(f"{k} {100 * v:.1f} %" for k, v in s.critical.items()) or "-"
     return (f"{name:<22}{s.covered_m3:>11.3f}{s.occluded_m3:>13.3f}{s.out_of_sight_m3:>17.3f}"
             f"{s.uncovered_pct:>13.2f}  {critical}")
+
+
+def table1_json(rows, random_spec) -> dict:
+    """The ``report --json`` object. ``rows``: (layout file, camera count, results),
+    the results' last entry being the random unseen poses (aggregate ``mean``)."""
+    return {
+        "random_poses": random_spec,
+        "layouts": [{
+            "file": str(file), "cameras": cameras,
+            "scenarios": {r.name: {"uncovered_m3": r.summary.uncovered_m3,
+                                   "uncovered_pct": r.summary.uncovered_pct}
+                          for r in results}}
+            for file, cameras, results in rows]}
+
+
+def table1_text(rows, markdown=False) -> str:
+    """Table I of the paper: uncovered m3 and % per scenario and on random poses."""
+    names = [r.name for r in rows[0][2]]
+    header = ["layout", "cameras"] + [f"{n} {unit}" for n in names for unit in ("m3", "%")]
+    table = [header] + [
+        [str(file), str(cameras)] + [f"{value:.2f}" for r in results
+                                     for value in (r.summary.uncovered_m3, r.summary.uncovered_pct)]
+        for file, cameras, results in rows]
+    if markdown:
+        lines = ["| " + " | ".join(row) + " |" for row in table]
+        return "\n".join([lines[0], "|" + "---|" * len(header), *lines[1:]])
+    widths = [max(len(row[k]) for row in table) for k in range(len(header))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)) for row in table)

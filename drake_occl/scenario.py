@@ -34,11 +34,17 @@ class Workspace:
 
 @dataclasses.dataclass
 class CriticalRegion:
-    """A box inside the work space that must be fully covered (a constraint)."""
+    """A box inside the work space that must stay covered (the optimizer's constraint).
+
+    ``min_covered`` is the share of the region's free space (what no robot or
+    fixture fills) that must be covered in every pose: 1 (fully covered, the
+    paper's G = 1) by default.
+    """
 
     name: str = ""
     min: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     max: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    min_covered: float = 1.0
 
 
 def _interval(lo, hi):
@@ -169,6 +175,9 @@ def _check(scenario):
         raise InputError(src, "workspace.voxel_size", f"must be positive, got {ws.voxel_size}")
     for field, region in _named_entries(src, "critical_regions", scenario.critical_regions):
         _check_box(src, field, region.min, region.max)
+        if not 0.0 <= region.min_covered <= 1.0:
+            raise InputError(src, f"{field}.min_covered",
+                             f"expected a share between 0 and 1, got {region.min_covered}")
         tol = 1e-9
         for axis in range(3):
             if region.min[axis] < ws.min[axis] - tol or region.max[axis] > ws.max[axis] + tol:

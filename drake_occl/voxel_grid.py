@@ -58,6 +58,11 @@ class VoxelGrid:
         grids = np.meshgrid(*self.axes, indexing="ij")
         return np.stack([g.ravel() for g in grids], axis=1)
 
+    def centres_of(self, indices) -> np.ndarray:
+        """(K, 3) float64: the centres of the voxels with the given indices."""
+        ix, iy, iz = np.unravel_index(np.asarray(indices), self.shape)
+        return np.stack([self.axes[0][ix], self.axes[1][iy], self.axes[2][iz]], axis=1)
+
     def volumes(self) -> np.ndarray:
         """(count,) float64: each voxel's volume inside the box [m3]."""
         lx, ly, lz = self._lengths

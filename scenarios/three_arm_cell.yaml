@@ -42,8 +42,10 @@ directives:
       X_PC: {translation: [3.0, 2.9, 0.0]}
 workspace: {min: [0, 0, 0], max: [4.0, 3.35, 2.0], voxel_size: 0.05}
 critical_regions:
-  # The top of the shared table, where the arms hand parts over.
-  - {name: shared_table, min: [1.45, 1.3, 0.75], max: [2.55, 2.05, 0.9]}
+  # The top of the shared table, where the arms hand parts over. An arm that
+  # reaches over the table shades a little of it from every camera, so 95 % of
+  # its free space must be seen in every pose.
+  - {name: shared_table, min: [1.45, 1.3, 0.75], max: [2.55, 2.05, 0.9], min_covered: 0.95}
 camera:
   width: 640
   height: 480
@@ -61,11 +63,11 @@ placement:
   pitch_deg: [0, 90]
   yaw_deg: [-180, 180]
 named_poses:
-  # Upper arm vertical, forearm 20 degrees below horizontal, wrist pointing down.
+  # Upper arm vertical, forearm horizontal, the tool pointing straight down.
   ready:
-    arm_a: [0, 0, 0.35, 0, 1.22, 0]
-    arm_b: [0, 0, 0.35, 0, 1.22, 0]
-    arm_c: [0, 0, 0.35, 0, 1.22, 0]
+    arm_a: [0, 0, 0, 0, 1.57, 0]
+    arm_b: [0, 0, 0, 0, 1.57, 0]
+    arm_c: [0, 0, 0, 0, 1.57, 0]
 scenarios:
   - name: ready
     poses: [ready]

@@ -1,0 +1,162 @@
+"""The placement optimization on a small cell built here, and a short run on the default one."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_occl.cli import main
+from drake_occl.optimization import OptimizationSettings, run_optimization
+
+SMALL_CELL = """
+directives:
+  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
+  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.0, 1.0, 0]}}
+  - add_model: {name: bin, file: package://drake_occl_models/bin.sdf}
+  - add_weld: {parent: world, child: bin::base, X_PC: {translation: [0.3, 1.6, 0]}}
+workspace: {min: [0, 0, 0], max: [2.0, 2.0, 1.4], voxel_size: 0.1}
+critical_regions: [{name: corner, min: [1.3, 0.2, 0.0], max: [1.7, 0.5, 0.5], min_covered: 0.8}]
+camera:
+  width: 160
+  height: 120
+  focal: !FovDegrees {x: 80, y: 58}
+  z_near: 0.1
+  z_far: 5.0
+  renderer_class: !RenderEngineVtkParams {}
+downsample: [80, 60]
+placement: {count: 2, height: 1.8, x: [0, 2], y: [0, 2], pitch_deg: [10, 80]}
+named_poses:
+  ready: {arm: [0, 0, 0, 0, 1.5, 0]}
+scenarios:
+  - {name: ready, poses: [ready]}
+  - {name: moving, random: {count: 2, moving: one, seed: 1}}
+optimizer: {population: 8, generations: 3, seed: 7}
+"""
+
+
+@pytest.fixture
+def small_cell(write_cell):
+    return write_cell(SMALL_CELL)
+
+
+def optimize(cell, out, **kwargs):
+    return run_optimization(OptimizationSettings(str(cell), str(out), **kwargs),
+                            progress=lambda line: None)
+
+
+@pytest.fixture
+def serial_run(small_cell, tmp_path):
+    return optimize(small_cell, tmp_path / "serial")
+
+
+def front(pareto):
+    return [(s["layout"], s["uncovered_pct"]) for s in pareto["solutions"]]
+
+
+def test_run_writes_its_files_and_the_figures_equal_detect(small_cell, tmp_path, serial_run,
+                                                           capsys):
+    out = tmp_path / "serial"
+    for name in ("pareto.json", "selected.yaml", "history.csv", "pareto.png", "convergence.png",
+                 "checkpoint.pkl"):
+        assert (out / name).stat().st_size > 0
+    pareto = json.loads((out / "pareto.json").read_text())
+    assert pareto["objectives"] == ["ready", "moving"]
+    assert (out / "selected.yaml").read_text() == \
+        (out / pareto["solutions"][pareto["selected"]]["file"]).read_text()
+    history = (out / "history.csv").read_text().splitlines()
+    assert history[0].startswith("generation,evaluations") and len(history) == 1 + 3
+    for solution in pareto["solutions"]:
+        assert main(["detect", str(small_cell), "--layout", str(out / solution["file"]),
+                     "--json"]) == 0
+        detected = json.loads(capsys.readouterr().out)
+        for scenario in detected["scenarios"]:
+            assert solution["uncovered_pct"][scenario["name"]] == scenario["uncovered_pct"]
+            lowest = min(p["critical"]["corner"] for p in scenario["poses"])
+            assert solution["critical"][scenario["name"]]["corner"] == lowest
+
+
+def test_front_is_non_dominated_and_feasible_solutions_cover_the_regions(serial_run):
+    feasible = [s for s in serial_run["solutions"] if s["feasible"]]
+    assert feasible, "the small cell has feasible layouts"
+    F = np.array([[s["uncovered_pct"][n] for n in serial_run["objectives"]] for s in feasible])
+    for i in range(len(F)):
+        for j in range(len(F)):
+            assert not (np.all(F[i] <= F[j]) and np.any(F[i] < F[j])), (i, j)
+    for solution in feasible:
+        for regions in solution["critical"].values():
+            assert regions["corner"] >= 0.8 - 1e-9
+
+
+def test_same_seed_same_front_and_interrupted_run_resumes_to_it(small_cell, tmp_path, serial_run):
+    assert front(optimize(small_cell, tmp_path / "again")) == front(serial_run)
+
+    def interrupt_after_two(line):
+        if line.startswith("generation 2/"):
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        run_optimization(OptimizationSettings(str(small_cell), str(tmp_path / "cut")),
+                         progress=interrupt_after_two)
+    assert not (tmp_path / "cut" / "pareto.json").exists()
+    resumed = optimize(small_cell, tmp_path / "cut", resume=True)
+    assert front(resumed) == front(serial_run)
+
+
+def test_two_workers_and_a_dask_cluster_give_the_serial_front(small_cell, tmp_path, serial_run):
+    from dask.distributed import LocalCluster
+    assert front(optimize(small_cell, tmp_path / "pool", workers=2)) == front(serial_run)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        dask_run = optimize(small_cell, tmp_path / "dask", dask=cluster.scheduler_address)
+    assert front(dask_run) == front(serial_run)
+
+
+def test_beats_a_deliberately_bad_layout(small_cell, tmp_path, serial_run, capsys):
+    bad = tmp_path / "bad.yaml"  # both cameras in one corner, looking out of the cell
+    bad.write_text("cameras:\n"
+                   "  - {name: a, position: [0, 0, 1.8], yaw_deg: -135, pitch_deg: 20}\n"
+                   "  - {name: b, position: [0, 0.1, 1.8], yaw_deg: 180, pitch_deg: 30}\n")
+    assert main(["detect", str(small_cell), "--layout", str(bad), "--json"]) == 0
+    bad_figures = {s["name"]: s["uncovered_pct"]
+                   for s in json.loads(capsys.readouterr().out)["scenarios"]}
+    chosen = serial_run["solutions"][serial_run["selected"]]["uncovered_pct"]
+    assert all(chosen[name] < bad_figures[name] - 10 for name in bad_figures)
+
+
+def test_single_scenario_ga(small_cell, tmp_path):
+    pareto = optimize(small_cell, tmp_path / "single", single="moving")
+    assert pareto["algorithm"] == "GA" and pareto["objectives"] == ["moving"]
+    assert len(pareto["solutions"]) == 1 and pareto["selected"] == 0
+    assert set(pareto["solutions"][0]["uncovered_pct"]) == {"ready", "moving"}
+
+
+def test_short_run_on_the_default_cell_beats_manual_4(tmp_path):
+    root = Path(__file__).parents[1]
+    pareto = optimize(root / "scenarios" / "three_arm_cell.yaml", tmp_path / "default",
+                      population=12, generations=6, workers=2)
+    (manual,) = [b for b in pareto["baselines"] if b["file"].endswith("manual_4.yaml")]
+    chosen = pareto["solutions"][pareto["selected"]]
+    assert chosen["feasible"]
+    for name in pareto["objectives"]:
+        assert chosen["uncovered_pct"][name] < manual["uncovered_pct"][name], name
+
+
+@pytest.mark.parametrize("edit, args, words", [
+    (lambda t: t.replace("x: [0, 2]", "x: [2, 0]"), [], "placement.x: expected bounds"),
+    (lambda t: t, ["--cameras", "0"], "--cameras: must be at least 1"),
+    (lambda t: t, ["--single", "nowhere"], "--single: unknown scenario 'nowhere'"),
+    (lambda t: t, ["--dask", "tcp://127.0.0.1:9"], "--dask: cannot reach the Dask scheduler"),
+])
+def test_bad_input_exits_2(write_cell, tmp_path, capsys, edit, args, words):
+    cell = write_cell(edit(SMALL_CELL))
+    assert main(["optimize", str(cell), "--out", str(tmp_path / "o"), *args]) == 2
+    err = capsys.readouterr().err
+    assert words in err and err.count("\n") == 1
+
+
+def test_a_folder_with_another_run_is_refused(small_cell, tmp_path, serial_run, capsys):
+    assert main(["optimize", str(small_cell), "--out", str(tmp_path / "serial")]) == 2
+    assert "holds another run's files" in capsys.readouterr().err
+    assert main(["optimize", str(small_cell), "--out", str(tmp_path / "serial"),
+                 "--seed", "8", "--resume"]) == 2
+    assert "other settings (['seed'])" in capsys.readouterr().err
