@@ -5,8 +5,9 @@ The detector takes each camera's depth image, pools it to detection resolution
 so the voxel projection (and with it the out-of-sight set) is computed once at
 construction. The labels are a cache entry that depends on the depth inputs
 only; Drake refreshes it whenever the scene may have changed (a new time, new
-positions), and the detector then classifies again only if some pooled depth
-image really differs from the last one it classified.
+positions), and the detector then updates event-driven: only the voxels on the
+rays of pixels whose depth changed since the last frame are revisited, and a
+frame with no changed pixel costs no classification at all.
 """
 
 import numpy as np
@@ -35,7 +36,8 @@ class OcclusionDetector(LeafSystem):
     Output ``statistics``: [covered, occluded, out_of_sight, uncovered] in m3, the
     uncovered percentage, then the covered ratio of each critical region.
 
-    ``classify_count`` counts the classifications run, which shows the caching at work.
+    ``classify_count`` counts the frames that changed some label input (the first
+    frame included), which shows the caching at work.
     """
 
     def __init__(self, grid, camera_model, cameras, critical_regions=(), tolerance=None):
@@ -66,9 +68,9 @@ class OcclusionDetector(LeafSystem):
             "statistics", BasicVector(num_stats), self._calc_statistics,
             prerequisites_of_calc={self._labels_cache.ticket()})
         self.classify_count = 0
-        # The last pooled depth images classified and their labels. A pure
-        # function of the images (the cameras are fixed), so any context may reuse it.
-        self._last_classified = None
+        # The labels of the last frame the classifier saw. The classifier's state
+        # follows the frames it is given in order, whichever context they come from.
+        self._last_labels = None
 
     @property
     def out_of_sight(self) -> np.ndarray:
@@ -90,11 +92,11 @@ class OcclusionDetector(LeafSystem):
 
     def _calc_labels(self, context, value):
         depths = [self.camera_model.pool(port.Eval(context).data) for port in self._depth_ports]
-        last = self._last_classified
-        if last is None or not all(map(np.array_equal, depths, last[0])):
+        labels = self._classifier.update(depths)
+        if self._last_labels is None or self._classifier.changed_pixels:
             self.classify_count += 1
-            last = self._last_classified = (depths, self._classifier.classify(depths))
-        value.set_value(last[1])
+            self._last_labels = labels.copy()
+        value.set_value(self._last_labels)
 
     def _labels(self, context):
         return self._labels_cache.Eval(context)

@@ -94,51 +94,155 @@ def _classify_fused(xs, ys, zs, R_CW, p_CW, fx, fy, cx, cy, width, height, z_nea
 
 
 @numba.njit(parallel=True, cache=True, boundscheck=False)
-def _project(xs, ys, zs, R, p, fx, fy, cx, cy, width, height, z_near, z_far, pixels, depths):
-    """One camera: pixel index (-1 outside the frustum) and optical depth per voxel."""
-    nx, ny, nz = xs.size, ys.size, zs.size
+def _project(xs, ys, zs, R_CW, p_CW, fx, fy, cx, cy, width, height, z_near, z_far,
+             pixels, depths):
+    """Every camera: pixel index (-1 outside the frustum) and optical depth per voxel,
+    into (count, M) arrays so that one voxel's cameras share a cache line."""
+    nx, ny, nz, m = xs.size, ys.size, zs.size, R_CW.shape[0]
     for ix in numba.prange(nx):
         for iy in range(ny):
             base = (ix * ny + iy) * nz
             for iz in range(nz):
                 i = base + iz
-                z = R[2, 0] * xs[ix] + R[2, 1] * ys[iy] + R[2, 2] * zs[iz] + p[2]
-                depths[i] = z
-                pixels[i] = -1
-                if z < z_near or z > z_far:
-                    continue
-                x = R[0, 0] * xs[ix] + R[0, 1] * ys[iy] + R[0, 2] * zs[iz] + p[0]
-                u = fx * x / z + cx
-                if u < 0.0 or u >= width:
-                    continue
-                y = R[1, 0] * xs[ix] + R[1, 1] * ys[iy] + R[1, 2] * zs[iz] + p[1]
-                v = fy * y / z + cy
-                if v < 0.0 or v >= height:
-                    continue
-                pixels[i] = int(v) * width + int(u)
+                for c in range(m):
+                    R = R_CW[c]
+                    z = R[2, 0] * xs[ix] + R[2, 1] * ys[iy] + R[2, 2] * zs[iz] + p_CW[c, 2]
+                    depths[i, c] = z
+                    pixels[i, c] = -1
+                    if z < z_near or z > z_far:
+                        continue
+                    x = R[0, 0] * xs[ix] + R[0, 1] * ys[iy] + R[0, 2] * zs[iz] + p_CW[c, 0]
+                    u = fx * x / z + cx
+                    if u < 0.0 or u >= width:
+                        continue
+                    y = R[1, 0] * xs[ix] + R[1, 1] * ys[iy] + R[1, 2] * zs[iz] + p_CW[c, 1]
+                    v = fy * y / z + cy
+                    if v < 0.0 or v >= height:
+                        continue
+                    pixels[i, c] = int(v) * width + int(u)
+
+
+@numba.njit(cache=True, boundscheck=False, inline="always")
+def _voxel_label(pixels, depths, thresholds, i):
+    label = OUT_OF_SIGHT
+    for c in range(pixels.shape[1]):
+        p = pixels[i, c]
+        if p < 0:
+            continue
+        label = OCCLUDED
+        if depths[i, c] <= thresholds[c, p]:
+            return COVERED
+    return label
 
 
 @numba.njit(parallel=True, cache=True, boundscheck=False)
 def _classify_projected(pixels, depths, thresholds, labels):
-    m, n = pixels.shape
+    for i in numba.prange(pixels.shape[0]):
+        labels[i] = _voxel_label(pixels, depths, thresholds, i)
+
+
+@numba.njit(parallel=True, cache=True, boundscheck=False)
+def _prefix_lengths(offsets, ray_depths, thresholds, lengths):
+    """Per camera and pixel, how many of the pixel's voxels (sorted by depth) are covered."""
+    m, num_pixels = thresholds.shape
+    for c in numba.prange(m):
+        for p in range(num_pixels):
+            start, end = offsets[c, p], offsets[c, p + 1]
+            lengths[c, p] = np.searchsorted(ray_depths[start:end], thresholds[c, p], "right")
+
+
+@numba.njit(parallel=True, cache=True, boundscheck=False)
+def _cover_counts(pixels, depths, thresholds, counts):
+    """Per voxel, how many cameras cover it."""
+    n, m = pixels.shape
     for i in numba.prange(n):
-        label = OUT_OF_SIGHT
+        k = 0
         for c in range(m):
-            p = pixels[c, i]
-            if p < 0:
-                continue
-            label = OCCLUDED
-            if depths[c, i] <= thresholds[c, p]:
-                label = COVERED
-                break
-        labels[i] = label
+            p = pixels[i, c]
+            if p >= 0 and depths[i, c] <= thresholds[c, p]:
+                k += 1
+        counts[i] = k
+
+
+@numba.njit(parallel=True, cache=True, boundscheck=False)
+def _new_thresholds(depths, z_near, z_far, tolerance, thresholds, changed, counts):
+    """depth_thresholds of a (M, height, width) frame into ``thresholds`` (M, P),
+    in place; per camera c, the first ``counts[c]`` entries of ``changed[c]`` are
+    the pixels whose threshold changed."""
+    m, h, w = depths.shape
+    for c in numba.prange(m):
+        count = 0
+        for v in range(h):
+            for u in range(w):
+                d = depths[c, v, u]
+                if d > z_far:
+                    t = np.float32(np.inf)
+                elif d >= z_near:  # false for NaN
+                    t = np.float32(d + tolerance)
+                else:
+                    t = np.float32(-np.inf)
+                p = v * w + u
+                if t != thresholds[c, p]:
+                    thresholds[c, p] = t
+                    changed[c, count] = p
+                    count += 1
+        counts[c] = count
+
+
+@numba.njit(parallel=True, cache=True, boundscheck=False)
+def _update_changed(changed, changed_counts, offsets, ray_voxels, ray_depths, lengths,
+                    thresholds, counts, labels, parts):
+    """Moves each changed pixel's covered prefix to its new threshold.
+
+    A voxel entering a prefix gains a covering camera, one leaving it loses one;
+    labels follow the counts. Each of ``parts`` threads owns one range of voxel
+    indices, so no two threads write the same voxel.
+    """
+    m = changed.shape[0]
+    total = 0
+    for c in range(m):
+        total += changed_counts[c]
+    old = np.empty(total, np.int64)
+    new = np.empty(total, np.int64)
+    first = np.zeros(m + 1, np.int64)
+    for c in range(m):
+        first[c + 1] = first[c] + changed_counts[c]
+    for c in numba.prange(m):
+        for i in range(changed_counts[c]):
+            p = changed[c, i]
+            start, end = offsets[c, p], offsets[c, p + 1]
+            k = first[c] + i
+            old[k] = start + lengths[c, p]
+            found = np.searchsorted(ray_depths[start:end], thresholds[c, p], "right")
+            new[k] = start + found
+            lengths[c, p] = found
+    n = counts.size
+    for part in numba.prange(parts):
+        lo, hi = part * n // parts, (part + 1) * n // parts
+        for k in range(total):
+            for j in range(old[k], new[k]):
+                v = ray_voxels[j]
+                if lo <= v < hi:
+                    counts[v] += 1
+                    labels[v] = COVERED
+            for j in range(new[k], old[k]):
+                v = ray_voxels[j]
+                if lo <= v < hi:
+                    counts[v] -= 1
+                    if counts[v] == 0:
+                        labels[v] = OCCLUDED
 
 
 class FixedCameraClassifier:
     """Algorithm 1 for cameras that stay put: project once, compare per frame.
 
-    Holds, per camera, (count,) int32 pixel indices (-1: outside the frustum) and
-    (count,) float32 optical depths, i.e. 8 bytes per voxel and camera.
+    Holds, per voxel and camera, the pixel index (int32, -1 outside the frustum)
+    and the optical depth (float32): (count, M) arrays. For event-driven updates
+    it also holds, per camera and pixel, the voxels on that pixel's ray sorted by
+    depth (the covered ones are a prefix), the covered prefix length of the last
+    frame and, per voxel, how many cameras cover it (uint8), so that
+    :meth:`update` revisits only the voxels between a changed pixel's old and new
+    measured depth.
     """
 
     def __init__(self, grid, model, X_WCs, tolerance):
@@ -146,23 +250,82 @@ class FixedCameraClassifier:
         self.model = model
         self.tolerance = float(tolerance)
         R_CW, p_CW = camera_arrays(X_WCs)
-        m = len(R_CW)
-        self.pixels = np.empty((m, grid.count), dtype=np.int32)
-        self.depths = np.empty((m, grid.count), dtype=np.float32)
-        for c in range(m):
-            _project(*grid.axes, R_CW[c], p_CW[c], *_intrinsics(model),
-                     self.pixels[c], self.depths[c])
-        self.out_of_sight = ~np.any(self.pixels >= 0, axis=0)
+        if len(R_CW) > 255:
+            raise ValueError(f"at most 255 cameras (cover counts are uint8), got {len(R_CW)}")
+        self.pixels = np.empty((grid.count, len(R_CW)), dtype=np.int32)
+        self.depths = np.empty((grid.count, len(R_CW)), dtype=np.float32)
+        _project(*grid.axes, R_CW, p_CW, *_intrinsics(model), self.pixels, self.depths)
+        self.out_of_sight = ~np.any(self.pixels >= 0, axis=1)
+        # The event-driven state, made by the first update(): rays, last thresholds,
+        # covered prefix lengths, cover counts and labels.
+        self._rays = self._thresholds = self._lengths = self._counts = self._labels = None
+        self.changed_pixels = None  # of the last update(); None: it classified in full
 
     @property
     def num_cameras(self) -> int:
-        return self.pixels.shape[0]
+        return self.pixels.shape[1]
 
-    def classify(self, depths) -> np.ndarray:
-        """(count,) uint8 labels for M pooled depth matrices (height, width)."""
+    def _thresholds_of(self, depths):
         if len(depths) != self.num_cameras:
             raise ValueError(f"expected {self.num_cameras} depth images, got {len(depths)}")
-        thresholds = np.stack([depth_thresholds(d, self.model, self.tolerance) for d in depths])
+        return np.stack([depth_thresholds(d, self.model, self.tolerance) for d in depths])
+
+    def classify(self, depths) -> np.ndarray:
+        """(count,) uint8 labels of M pooled depth matrices (height, width), from scratch."""
         labels = np.empty(self.grid.count, dtype=np.uint8)
-        _classify_projected(self.pixels, self.depths, thresholds, labels)
+        _classify_projected(self.pixels, self.depths, self._thresholds_of(depths), labels)
         return labels
+
+    def update(self, depths) -> np.ndarray:
+        """The labels of a new frame, revisiting only what its changed pixels affect.
+
+        Identical to :meth:`classify`; the first call classifies in full. Returns
+        the classifier's own (count,) uint8 array, read-only, valid until the next
+        update. Sets ``changed_pixels`` to the number of (camera, pixel) depth
+        thresholds that changed (None after a full classification).
+        """
+        if self._labels is None:
+            thresholds = self._thresholds_of(depths)
+            self._rays = _pixel_rays(self.pixels, self.depths, self.model.pixels)
+            self._labels = np.empty(self.grid.count, dtype=np.uint8)
+            _classify_projected(self.pixels, self.depths, thresholds, self._labels)
+            self._counts = np.empty(self.grid.count, dtype=np.uint8)
+            _cover_counts(self.pixels, self.depths, thresholds, self._counts)
+            self._lengths = np.empty(thresholds.shape, dtype=np.int32)
+            _prefix_lengths(self._rays[0], self._rays[2], thresholds, self._lengths)
+            self._thresholds = thresholds
+            self._changed = np.empty(thresholds.shape, dtype=np.int32)
+            self._changed_counts = np.empty(self.num_cameras, dtype=np.int64)
+            self.changed_pixels = None
+        else:
+            if len(depths) != self.num_cameras:
+                raise ValueError(f"expected {self.num_cameras} depth images, got {len(depths)}")
+            frame = np.stack([np.asarray(d, dtype=np.float32) for d in depths])
+            _new_thresholds(frame, self.model.z_near, self.model.z_far, np.float32(self.tolerance),
+                            self._thresholds, self._changed, self._changed_counts)
+            self._labels.flags.writeable = True
+            _update_changed(self._changed, self._changed_counts, *self._rays, self._lengths,
+                            self._thresholds, self._counts, self._labels, numba.get_num_threads())
+            self.changed_pixels = int(self._changed_counts.sum())
+        self._labels.flags.writeable = False
+        return self._labels
+
+
+def _pixel_rays(pixels, depths, num_pixels):
+    """Per camera, the voxels of each pixel sorted by optical depth, as CSR arrays:
+    offsets (M, num_pixels + 1) int64 into ray_voxels (int32) and ray_depths (float32)."""
+    m = pixels.shape[1]
+    offsets = np.zeros((m, num_pixels + 1), dtype=np.int64)
+    voxels, ray_depths = [], []
+    base = 0
+    for c in range(m):
+        seen = np.flatnonzero(pixels[:, c] >= 0)
+        order = np.lexsort((depths[seen, c], pixels[seen, c]))
+        seen = seen[order]
+        counts = np.bincount(pixels[seen, c], minlength=num_pixels)
+        offsets[c, 1:] = base + np.cumsum(counts)
+        offsets[c, 0] = base
+        base += seen.size
+        voxels.append(seen.astype(np.int32))
+        ray_depths.append(depths[seen, c])
+    return offsets, np.concatenate(voxels), np.concatenate(ray_depths)

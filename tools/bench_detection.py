@@ -5,8 +5,10 @@ depth images rendered by Drake from the manual 6-camera layout, and prints, as
 medians over repeated runs:
 - voxel-camera tests per second of the numpy reference (written below) and of
   our kernel with cameras moving (projection fused, nothing stored), and their ratio;
-- the time of one frame of a deployed cell (6 fixed cameras, projection precomputed);
-- the peak memory of the deployed detector.
+- the time of one frame of a deployed cell (6 fixed cameras, projection precomputed),
+  in full and event-driven (frames in which 5 % of the pixels change, and a frame
+  of a robot moving), with the labels checked against a full classification;
+- the peak memory of the deployed detector (projection and ray lists).
 The labels of every method are checked against the reference first.
 
     python tools/bench_detection.py [--repeats N] [--voxel-size S] [--json]
@@ -61,6 +63,54 @@ def numpy_reference(centres, model, X_WCs, depths, tolerance):
     return np.where(covered, COVERED, np.where(seen, OCCLUDED, OUT_OF_SIGHT)).astype(np.uint8)
 
 
+def incremental_frames(deployed, depths, repeats):
+    """Median update time between the rendered frame and frames in which a random
+    5 % of the pixels changed (something 0.3-1 m nearer, or appearing at 1-4 m
+    where nothing was seen), alternately; and the share of pixels changed."""
+    rng = np.random.default_rng(1)
+    frames = []
+    for _ in range(repeats):
+        frame = [d.copy() for d in depths]
+        for d in frame:
+            changed = rng.random(d.shape) < 0.05
+            nearer = np.maximum(d[changed] - rng.uniform(0.3, 1.0, changed.sum()), 0.2)
+            d[changed] = np.where(np.isfinite(nearer), nearer, rng.uniform(1, 4, changed.sum()))
+        frames += [frame, depths]
+    deployed.update(depths)
+    times = []
+    for frame in frames:
+        start = time.perf_counter()
+        labels = deployed.update(frame)
+        times.append(time.perf_counter() - start)
+        if not np.array_equal(labels, deployed.classify(frame)):
+            sys.exit("event-driven labels differ from a full classification")
+    share = deployed.changed_pixels / (deployed.num_cameras * deployed.model.pixels)
+    deployed.update(depths)
+    return statistics.median(times), share
+
+
+def robot_motion_frame(evaluator, deployed, depths):
+    """Update time from the ready pose to arm_a turned by 10 degrees about axis 1."""
+    plant = evaluator.cell.plant
+    q = evaluator.poses["ready"][0].q.copy()
+    arm = plant.GetModelInstanceByName("arm_a")
+    joints = plant.GetPositionsFromArray(arm, q)
+    joints[0] += np.radians(10)
+    plant.SetPositionsInArray(arm, joints, q)
+    evaluator.cell.set_positions(evaluator.context, q)
+    moved = evaluator.cell.pooled_depths(evaluator.context)
+    times = []
+    for _ in range(5):
+        deployed.update(depths)
+        start = time.perf_counter()
+        labels = deployed.update(moved)
+        times.append(time.perf_counter() - start)
+    if not np.array_equal(labels, deployed.classify(moved)):
+        sys.exit("event-driven labels differ from a full classification")
+    share = deployed.changed_pixels / (deployed.num_cameras * deployed.model.pixels)
+    return statistics.median(times), share
+
+
 def median_seconds(function, repeats):
     times = []
     for _ in range(repeats):
@@ -95,7 +145,10 @@ def main(argv=None):
     rss_before = peak_rss_mb()
     deployed = FixedCameraClassifier(grid, model, X_WCs, tol)
     deployed_labels = deployed.classify(depths)
+    deployed.update(depths)  # builds the event-driven state
     deployed_peak_mb = peak_rss_mb()
+    incremental_s, changed_share = incremental_frames(deployed, depths, args.repeats)
+    motion_s, motion_share = robot_motion_frame(evaluator, deployed, depths)
 
     centres = grid.centres()
     reference = numpy_reference(centres, model, X_WCs, depths, tol)
@@ -116,6 +169,10 @@ def main(argv=None):
         "kernel_tests_per_s": tests / kernel_s,
         "kernel_ratio": reference_s / kernel_s,
         "deployed_frame_ms": 1e3 * deployed_s,
+        "incremental_frame_ms": 1e3 * incremental_s,
+        "incremental_changed_pixels": changed_share,
+        "robot_motion_frame_ms": 1e3 * motion_s,
+        "robot_motion_changed_pixels": motion_share,
         "deployed_peak_mb": deployed_peak_mb,
         "deployed_added_mb": deployed_peak_mb - rss_before,
     }
@@ -130,6 +187,10 @@ def main(argv=None):
           f"({1e3 * kernel_s:.1f} ms per frame)  ratio {figures['kernel_ratio']:.1f}x "
           "(target >= 20x)")
     print(f"deployed frame       {figures['deployed_frame_ms']:9.2f} ms (target <= 10 ms)")
+    print(f"event-driven frame   {figures['incremental_frame_ms']:9.2f} ms with "
+          f"{100 * changed_share:.1f} % of the pixels changed (target <= 1 ms)")
+    print(f"robot motion frame   {figures['robot_motion_frame_ms']:9.2f} ms with "
+          f"{100 * motion_share:.1f} % of the pixels changed (an arm turns 10 degrees)")
     print(f"deployed peak memory {figures['deployed_peak_mb']:9.0f} MB resident "
           f"({figures['deployed_added_mb']:.0f} MB for the detector; target <= 1024 MB)")
 
