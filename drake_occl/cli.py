@@ -7,6 +7,7 @@ and the field, no traceback).
 import argparse
 import json
 import sys
+import time
 
 from drake_occl.errors import InputError
 
@@ -72,6 +73,22 @@ def _parser():
     output.add_argument("--markdown", action="store_true", help="print a markdown table")
     output.add_argument("--json", action="store_true", help="print one JSON object")
     report.set_defaults(run=_report)
+
+    simulate = commands.add_parser(
+        "simulate", help="run a plan in the deployed cell, checking each motion before it starts")
+    simulate.add_argument("scenario", help="scenario file (YAML)")
+    simulate.add_argument("--layout", required=True, help="layout file (YAML)")
+    simulate.add_argument("--plan", required=True, help="plan file (YAML)")
+    simulate.add_argument("--events", metavar="JSONL", help="write one JSON line per decision")
+    simulate.add_argument("--margin", type=_positive_float, default=0.05,
+                          help="dilation of the swept volumes [m] (default 0.05)")
+    simulate.add_argument("--threshold", type=float, default=0.0,
+                          help="hidden volume [m3] in a swept volume above which to warn")
+    simulate.add_argument("--voxel-size", type=_positive_float, help="voxel edge [m]")
+    simulate.add_argument("--meshcat", action="store_true",
+                          help="show the run in meshcat (address printed) and keep serving")
+    simulate.add_argument("--html", metavar="FILE", help="save the run as a static HTML page")
+    simulate.set_defaults(run=_simulate)
     return parser
 
 
@@ -147,6 +164,61 @@ def _report(args):
     else:
         print(table1_text(rows, markdown=args.markdown))
     return 0
+
+
+def _simulate(args):
+    from drake_occl.atomic_files import write_atomic
+    from drake_occl.cell_simulation import CellSimulation
+    from drake_occl.layout import load_layout
+    from drake_occl.plan import load_plan
+    from drake_occl.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, voxel_size=args.voxel_size)
+    layout = load_layout(args.layout)
+    plan = load_plan(args.plan)
+    show = args.meshcat or args.html
+    meshcat = _start_meshcat() if show else None
+    simulation = CellSimulation(scenario, layout, plan, args.plan, args.margin, args.threshold,
+                                meshcat=meshcat, keep_frames=bool(show))
+
+    def report(decision):
+        print(f"t={decision.time:6.2f} s  {decision.robot} {decision.motion}: "
+              f"{decision.decision.upper()}  occluded {decision.occluded_m3:.4f} m3, "
+              f"out of sight {decision.out_of_sight_m3:.4f} m3 of {decision.swept_m3:.3f} m3 "
+              f"swept" + "".join(f"; {name}: {v['occluded_m3'] + v['out_of_sight_m3']:.4f} m3 "
+                                 "hidden" for name, v in decision.regions.items()))
+    if simulation.visualizer is not None:
+        simulation.visualizer.StartRecording()
+    decisions = simulation.run(on_decision=report)
+    if args.events:
+        write_atomic(args.events, "".join(json.dumps(d.as_dict()) + "\n" for d in decisions))
+    if show:
+        from drake_occl.meshcat_view import show_simulation
+        show_simulation(meshcat, simulation, layout, scenario)
+        _finish_meshcat(meshcat, args.html, serve=args.meshcat)
+    return 1 if any(d.decision == "warn" for d in decisions) else 0
+
+
+def _start_meshcat():
+    from pydrake.geometry import Meshcat, MeshcatParams
+    meshcat = Meshcat(MeshcatParams(host="localhost"))
+    print(f"meshcat: {meshcat.web_url()}", file=sys.stderr)
+    return meshcat
+
+
+def _finish_meshcat(meshcat, html, serve):
+    """Saves the static page (when asked) and serves until Ctrl-C (when asked)."""
+    from drake_occl.atomic_files import write_atomic
+    if html:
+        write_atomic(html, meshcat.StaticHtml())
+        print(f"saved {html}", file=sys.stderr)
+    if serve:
+        print(f"serving {meshcat.web_url()} until Ctrl-C", file=sys.stderr)
+        try:
+            while True:
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass
 
 
 def main(argv=None):
