@@ -9,12 +9,17 @@ the plant's positions, both in a context (:class:`CellDiagram`).
 """
 
 import numpy as np
-from pydrake.geometry import Box, MakeRenderEngineVtk, RenderEngineVtkParams
+from pydrake.geometry import Box, MakeRenderEngineVtk, RenderEngineVtkParams, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+from pydrake.multibody.plant import (
+    AddMultibodyPlantSceneGraph,
+    CoulombFriction,
+    MultibodyPlant,
+)
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from pydrake.systems.sensors import RgbdSensor
 
 from drake_occl.depth_camera import DepthCameraModel
@@ -36,23 +41,36 @@ class CellDiagram:
         camera_names: their names (also the sensors' system names).
         camera_model: the DepthCameraModel at detection resolution.
         robots: names of the model instances that have joints to pose.
+        positions_input: in a kinematic cell, the input port of the plant's
+            positions that pose the geometry (None otherwise).
     """
 
-    def __init__(self, scenario, camera_names, builder=None):
+    def __init__(self, scenario, camera_names, builder=None, extra_directives=(),
+                 kinematic=False):
         """Adds the cell to ``builder`` (a new one if None) and builds it unless given.
 
         With a ``builder`` passed in, the caller adds systems of its own and
-        builds; :meth:`finish` then records the diagram.
+        builds; :meth:`finish` then records the diagram. ``extra_directives`` add
+        models beyond the scenario's (intruders). A ``kinematic`` cell has no
+        dynamics: the plant's positions come in through ``positions_input``
+        (``MultibodyPositionToGeometryPose``) instead of the plant's context.
         """
         owns_builder = builder is None
         builder = builder or DiagramBuilder()
         self.scenario = scenario
-        self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+        self.positions_input = None
+        if kinematic:
+            self.scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+            self.plant = MultibodyPlant(0.0)
+            self.plant.RegisterAsSourceForSceneGraph(self.scene_graph)
+        else:
+            self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
         parser = Parser(self.plant)
         add_model_packages(parser.package_map())
         try:
-            ProcessModelDirectives(ModelDirectives(directives=scenario.directives), self.plant,
-                                   parser)
+            ProcessModelDirectives(
+                ModelDirectives(directives=[*scenario.directives, *extra_directives]),
+                self.plant, parser)
         except Exception as error:
             raise InputError(scenario.source, "directives", first_line(error)) from None
         # A slab rather than a HalfSpace: Drake warns about half spaces at registration.
@@ -60,6 +78,11 @@ class CellDiagram:
             self.plant.world_body(), RigidTransform([0, 0, -FLOOR_THICKNESS / 2]),
             Box(FLOOR_EXTENT, FLOOR_EXTENT, FLOOR_THICKNESS), "floor", CoulombFriction())
         self.plant.Finalize()
+        if kinematic:
+            to_pose = builder.AddNamedSystem("to_pose", MultibodyPositionToGeometryPose(self.plant))
+            builder.Connect(to_pose.get_output_port(),
+                            self.scene_graph.get_source_pose_port(self.plant.get_source_id()))
+            self.positions_input = to_pose.get_input_port()
 
         self.camera_model = DepthCameraModel.from_camera_config(
             scenario.camera, scenario.downsample)
@@ -124,12 +147,12 @@ class CellDiagram:
                 for i in range(len(self.sensors))]
 
 
-def build_cell_diagram(scenario, camera_names, builder=None) -> CellDiagram:
+def build_cell_diagram(scenario, camera_names, builder=None, **options) -> CellDiagram:
     """Builds the Diagram of a scenario's cell with one depth camera per name.
 
-    See CellDiagram for passing a ``builder`` of the caller's own.
+    See CellDiagram for passing a ``builder`` of the caller's own and ``options``.
     """
-    return CellDiagram(scenario, camera_names, builder)
+    return CellDiagram(scenario, camera_names, builder, **options)
 
 
 def _make_vtk_engine(scenario):

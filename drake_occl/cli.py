@@ -89,6 +89,20 @@ def _parser():
                           help="show the run in meshcat (address printed) and keep serving")
     simulate.add_argument("--html", metavar="FILE", help="save the run as a static HTML page")
     simulate.set_defaults(run=_simulate)
+
+    inspect = commands.add_parser(
+        "inspect", help="show the cell, the cameras and the hidden space in meshcat")
+    inspect.add_argument("scenario", help="scenario file (YAML)")
+    inspect.add_argument("--layout", required=True, help="layout file (YAML)")
+    inspect.add_argument("--pose", metavar="NAME",
+                         help="one named pose or one scenario's poses (default: every scenario)")
+    inspect.add_argument("--voxel-size", type=_positive_float, help="voxel edge [m]")
+    inspect.add_argument("--show-covered", action="store_true", help="draw covered voxels too")
+    inspect.add_argument("--html", metavar="FILE",
+                         help="save the scene as one static HTML page and exit")
+    inspect.add_argument("--serve", action="store_true",
+                         help="with --html, keep serving after saving")
+    inspect.set_defaults(run=_inspect)
     return parser
 
 
@@ -199,9 +213,38 @@ def _simulate(args):
     return 1 if any(d.decision == "warn" for d in decisions) else 0
 
 
+def _inspect(args):
+    from drake_occl.evaluation import LayoutEvaluator
+    from drake_occl.layout import load_layout
+    from drake_occl.meshcat_view import show_poses
+    from drake_occl.poses import PoseResolver
+    from drake_occl.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, voxel_size=args.voxel_size)
+    layout = load_layout(args.layout)
+    evaluator = LayoutEvaluator(scenario, len(layout.cameras))
+    if args.pose is None:
+        pose_sets = [(s.name, evaluator.poses[s.name]) for s in scenario.scenarios]
+    elif args.pose in evaluator.poses:
+        pose_sets = [(args.pose, evaluator.poses[args.pose])]
+    elif args.pose in scenario.named_poses:
+        from drake_occl.poses import LabeledPose
+        q = PoseResolver(evaluator.cell, scenario.source).named(scenario, args.pose, "--pose")
+        pose_sets = [("pose", [LabeledPose(args.pose, q)])]
+    else:
+        raise InputError("--pose", None, f"'{args.pose}' is neither a named pose "
+                         f"{sorted(scenario.named_poses)} nor a scenario {sorted(evaluator.poses)}")
+    meshcat = _start_meshcat()
+    points = show_poses(meshcat, evaluator, layout, pose_sets, args.show_covered)
+    print(f"{sum(len(p) for _, p in pose_sets)} poses, {points} voxels drawn as point clouds",
+          file=sys.stderr)
+    _finish_meshcat(meshcat, args.html, serve=args.serve or not args.html)
+    return 0
+
+
 def _start_meshcat():
-    from pydrake.geometry import Meshcat, MeshcatParams
-    meshcat = Meshcat(MeshcatParams(host="localhost"))
+    from drake_occl.meshcat_view import start_meshcat
+    meshcat = start_meshcat()
     print(f"meshcat: {meshcat.web_url()}", file=sys.stderr)
     return meshcat
 

@@ -1,0 +1,158 @@
+"""Showing coverage in Drake's Meshcat: the cell, the camera frusta, the critical
+regions and the voxels coloured by label, stepping through poses or a simulation
+as an animation (which a static HTML export keeps).
+
+Scene tree: ``/cell`` (the robots and fixtures, by MeshcatVisualizer),
+``/cameras/<name>`` (frustum outlines), ``/critical_regions/<name>`` (box
+outlines), ``/voxels/<frame>/occluded`` (magenta) and ``/voxels/<frame>/
+out_of_sight`` (grey) point clouds, ``/voxels/<frame>/covered`` (green, only when
+asked), and for a simulation ``/guard/<motion>`` (the swept volume: red when the
+guard warned, green when clear). One frame of voxels is visible at a time.
+"""
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba
+from pydrake.perception import BaseField, Fields, PointCloud
+
+from drake_occl.layout import camera_transform
+from drake_occl.occlusion_kernel import COVERED, OCCLUDED, OUT_OF_SIGHT
+
+COLOURS = {OCCLUDED: ("occluded", (1.0, 0.0, 1.0)), OUT_OF_SIGHT: ("out_of_sight", (0.5, 0.5, 0.5)),
+           COVERED: ("covered", (0.1, 0.8, 0.2))}
+# Seconds of animation per pose when stepping through poses.
+POSE_SECONDS = 1.0
+
+
+def start_meshcat() -> Meshcat:
+    """Drake's Meshcat server, bound to localhost."""
+    return Meshcat(MeshcatParams(host="localhost"))
+
+
+def add_visualizer(builder, scene_graph, meshcat):
+    """The cell's illustration geometry under ``/cell``."""
+    from pydrake.geometry import MeshcatVisualizerParams
+    return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
+                                          MeshcatVisualizerParams(prefix="cell"))
+
+
+def draw_cameras(meshcat, layout, camera_model, length=0.6):
+    """Each camera's frustum, ``length`` metres deep, as line segments."""
+    for camera in layout.cameras:
+        X_WC = camera_transform(camera)
+        a = (np.array([0, camera_model.width]) - camera_model.cx) / camera_model.fx
+        b = (np.array([0, camera_model.height]) - camera_model.cy) / camera_model.fy
+        corners_C = np.array([[x, y, 1.0] for x, y in ((a[0], b[0]), (a[1], b[0]),
+                                                        (a[1], b[1]), (a[0], b[1]))]) * length
+        corners = np.array([X_WC @ c for c in corners_C])
+        apex = X_WC.translation()
+        start = np.array([apex] * 4 + list(corners)).T
+        end = np.array(list(corners) + list(np.roll(corners, -1, axis=0))).T
+        meshcat.SetLineSegments(f"/cameras/{camera.name}", start, end, 2.0,
+                                Rgba(0.9, 0.2, 0.1, 1.0))
+
+
+def draw_box(meshcat, path, lo, hi, rgba):
+    """The twelve edges of the box [lo, hi]."""
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])
+    edges = [(i, j) for i in range(8) for j in range(i + 1, 8)
+             if bin(i ^ j).count("1") == 1]
+    meshcat.SetLineSegments(path, corners[[i for i, _ in edges]].T,
+                            corners[[j for _, j in edges]].T, 2.0, rgba)
+
+
+def draw_regions(meshcat, regions):
+    for region in regions:
+        draw_box(meshcat, f"/critical_regions/{region.name}", region.min, region.max,
+                 Rgba(0.1, 0.3, 1.0, 1.0))
+
+
+def draw_voxels(meshcat, path, grid, labels, show_covered=False, mask=None):
+    """Point clouds of the voxels with each label (covered only when asked), under
+    ``path``; ``mask`` restricts them (grid.count,) bool. Returns the point count."""
+    total = 0
+    for label, (name, rgb) in COLOURS.items():
+        if label == COVERED and not show_covered:
+            continue
+        selected = labels == label
+        if mask is not None:
+            selected &= mask
+        indices = np.flatnonzero(selected)
+        total += draw_points(meshcat, f"{path}/{name}", grid.centres_of(indices), rgb, grid.size)
+    return total
+
+
+def draw_points(meshcat, path, points, rgb, size):
+    """A point cloud of (K, 3) points of one colour."""
+    cloud = PointCloud(len(points), Fields(BaseField.kXYZs | BaseField.kRGBs))
+    cloud.mutable_xyzs()[:] = points.T
+    cloud.mutable_rgbs()[:] = (np.array(rgb)[:, None] * 255).astype(np.uint8)
+    meshcat.SetObject(path, cloud, point_size=size)
+    return len(points)
+
+
+def animate_frames(meshcat, paths, times):
+    """Shows ``paths[k]`` alone from ``times[k]`` on, in meshcat's recording."""
+    for k, time in enumerate(times):
+        for j, path in enumerate(paths):
+            meshcat.SetProperty(path, "visible", j == k, time)
+
+
+def show_poses(meshcat, evaluator, layout, pose_sets, show_covered=False):
+    """The cell, cameras, regions and the voxels of each pose, one pose per second of
+    animation. ``pose_sets``: (scenario name, LabeledPose list). Returns the point count."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_occl.cell_diagram import build_cell_diagram
+    scenario = evaluator.scenario
+    builder = DiagramBuilder()
+    view = build_cell_diagram(scenario, [], builder)
+    visualizer = add_visualizer(builder, view.scene_graph, meshcat)
+    view.finish(builder.Build())
+    context = view.create_context()
+    classifier = evaluator.classifier([camera_transform(c) for c in layout.cameras])
+    draw_cameras(meshcat, layout, evaluator.cell.camera_model)
+    draw_regions(meshcat, scenario.critical_regions)
+    visualizer.StartRecording()
+    paths, times, points = [], [], 0
+    frames = [(name, pose) for name, poses in pose_sets for pose in poses]
+    for k, (name, pose) in enumerate(frames):
+        labels = evaluator.labels(classifier, pose.q)
+        path = f"/voxels/{k:03d}_{name}_{pose.name}"
+        points += draw_voxels(meshcat, path, evaluator.grid, labels, show_covered)
+        view.set_positions(context, pose.q)
+        context.SetTime(k * POSE_SECONDS)
+        view.diagram.ForcedPublish(context)
+        paths.append(path)
+        times.append(k * POSE_SECONDS)
+    animate_frames(meshcat, paths, times)
+    visualizer.StopRecording()
+    visualizer.PublishRecording()
+    return points
+
+
+def show_simulation(meshcat, simulation, layout, scenario, max_frames=40):
+    """After CellSimulation.run with a visualizer recording: the labels over time (at
+    most ``max_frames`` of the recorded camera frames) and the guard's decisions."""
+    grid = simulation.grid
+    draw_cameras(meshcat, layout, simulation.cell.camera_model)
+    draw_regions(meshcat, scenario.critical_regions)
+    frames = simulation.recorder.frames
+    step = max(1, int(np.ceil(len(frames) / max_frames)))
+    shown = frames[::step]
+    paths = [f"/voxels/{k:03d}_t{time:.1f}" for k, (time, _) in enumerate(shown)]
+    for path, (_, labels) in zip(paths, shown):
+        draw_voxels(meshcat, path, grid, labels)
+    animate_frames(meshcat, paths, [time for time, _ in shown])
+    decisions = {(d.robot, d.motion): d for d in simulation.decisions()}
+    for index, motion in enumerate(simulation.guard.motions):
+        decision = decisions[(motion.robot, motion.name)]
+        rgb = (1.0, 0.1, 0.1) if decision.decision == "warn" else (0.1, 0.9, 0.2)
+        path = f"/guard/{index:02d}_{motion.robot}_{motion.name}_{decision.decision}"
+        draw_points(meshcat, path, grid.centres_of(np.flatnonzero(simulation.guard.swept[index])),
+                    rgb, grid.size * 0.6)
+        meshcat.SetProperty(path, "visible", False, 0.0)
+        meshcat.SetProperty(path, "visible", True, motion.start)
+        meshcat.SetProperty(path, "visible", False, motion.end)
+    simulation.visualizer.StopRecording()
+    simulation.visualizer.PublishRecording()

@@ -1,0 +1,224 @@
+"""Plan files: timed robot motions and intruders for a simulated cell.
+
+A plan lists, per robot, where it starts and a sequence of timed motions to named
+or explicit joint positions (interpolated linearly in joint space), and optional
+intruders: a model from ``models/`` or a user's file that enters the cell at its
+first waypoint's time and walks along straight segments, facing where it goes.
+
+```yaml
+duration: 8.0                # simulated seconds (default: the last event + 1 s)
+robots:
+  arm_a:
+    start: ready             # a named pose of the scenario, or joint positions
+    motions:
+      - {name: to_bin, start: 1.0, duration: 1.5, to: [1.2, 0.4, 0.3, 0, 1.0, 0]}
+      - {name: back, start: 4.0, duration: 1.5, to: ready}
+intruders:
+  - name: worker
+    model: package://drake_occl_models/person.sdf
+    waypoints: [{time: 2.0, xy: [4.5, 1.7]}, {time: 4.0, xy: [2.6, 1.7]}]
+```
+"""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.multibody.parsing import PackageMap
+
+from drake_occl.errors import InputError
+from drake_occl.model_packages import add_model_packages
+from drake_occl.poses import PoseResolver
+from drake_occl.yaml_files import first_line, load_typed
+
+# Where an intruder waits before it enters: far below the floor, out of every frustum.
+PARKED_Z = -100.0
+# The largest joint step between two samples of a motion's path [rad].
+SAMPLE_STEP = np.radians(1.0)
+
+
+@dataclasses.dataclass
+class Motion:
+    name: str = ""
+    start: float = 0.0
+    duration: float = 1.0
+    to: list[float] | str = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class RobotPlan:
+    start: list[float] | str = "ready"
+    motions: list[Motion] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class Waypoint:
+    time: float = 0.0
+    xy: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
+
+
+@dataclasses.dataclass
+class Intruder:
+    name: str = ""
+    model: str = "package://drake_occl_models/person.sdf"
+    waypoints: list[Waypoint] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class Plan:
+    duration: float | None = None
+    robots: dict[str, RobotPlan] = dataclasses.field(default_factory=dict)
+    intruders: list[Intruder] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class ResolvedMotion:
+    """A motion of one robot: from ``q_from`` to ``q_to`` (its joints) in [start, end]."""
+
+    robot: str
+    name: str
+    start: float
+    end: float
+    q_from: np.ndarray
+    q_to: np.ndarray
+
+
+def load_plan(path) -> Plan:
+    """Loads a plan file and resolves intruder model files against its folder."""
+    path = Path(path)
+    plan = load_typed(path, Plan)
+    package_map = PackageMap()
+    add_model_packages(package_map)
+    for i, intruder in enumerate(plan.intruders):
+        field = f"intruders[{i}]"
+        if not intruder.name:
+            raise InputError(path, f"{field}.name", "an intruder needs a name")
+        if "://" not in intruder.model:
+            intruder.model = (path.parent / intruder.model).resolve().as_uri()
+        try:
+            local = Path(intruder.model.removeprefix("file://")) \
+                if intruder.model.startswith("file://") else \
+                Path(package_map.ResolveUrl(intruder.model))
+        except Exception as error:
+            raise InputError(path, f"{field}.model", first_line(error)) from None
+        if not local.is_file():
+            raise InputError(path, f"{field}.model", f"no such model file '{local}'")
+        times = [w.time for w in intruder.waypoints]
+        if not times or any(b <= a for a, b in zip(times, times[1:])) or times[0] < 0:
+            raise InputError(path, f"{field}.waypoints",
+                             "expected waypoints at non-negative, increasing times")
+        for j, waypoint in enumerate(intruder.waypoints):
+            if len(waypoint.xy) != 2:
+                raise InputError(path, f"{field}.waypoints[{j}].xy",
+                                 f"expected [x, y], got {waypoint.xy}")
+    return plan
+
+
+def intruder_directives(plan):
+    """The plan's intruders as Drake add_model directives (free bodies)."""
+    from pydrake.multibody.parsing import AddModel, ModelDirective
+    return [ModelDirective(add_model=AddModel(name=i.name, file=i.model)) for i in plan.intruders]
+
+
+class PlanTrajectory:
+    """The plant's positions over time for a plan: robots and intruders.
+
+    Robots the plan does not name hold the scenario's ``ready`` pose (or their
+    defaults). Resolves every pose against the plant: unknown robots, joint
+    limits and overlapping motions are InputErrors naming the plan file's field.
+    """
+
+    def __init__(self, plan, source, cell, scenario):
+        plant = cell.plant
+        self.source = str(source)
+        self.plant = plant
+        self.plan = plan
+        self._default_q = plant.GetPositions(plant.CreateDefaultContext())
+        self._lower, self._upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+        self.motions = []
+        self._start_q = (PoseResolver(cell, scenario.source).named(scenario, "ready", "ready")
+                         if "ready" in scenario.named_poses else self._default_q.copy())
+        for name, robot_plan in plan.robots.items():
+            field = f"robots.{name}"
+            if not plant.HasModelInstanceNamed(name) or name in [i.name for i in plan.intruders]:
+                raise InputError(self.source, field, f"unknown robot '{name}'")
+            instance = plant.GetModelInstanceByName(name)
+            q = self._joints(instance, robot_plan.start, scenario, f"{field}.start")
+            plant.SetPositionsInArray(instance, q, self._start_q)
+            last_end = -np.inf
+            for k, motion in enumerate(robot_plan.motions):
+                where = f"{field}.motions[{k}]"
+                if motion.duration <= 0 or motion.start < 0:
+                    raise InputError(self.source, where,
+                                     "needs start >= 0 and a positive duration")
+                if motion.start < last_end:
+                    raise InputError(self.source, f"{where}.start",
+                                     f"starts at {motion.start} s before the previous motion ends")
+                q_to = self._joints(instance, motion.to, scenario, f"{where}.to")
+                self.motions.append(ResolvedMotion(
+                    name, motion.name or f"motion_{k}", motion.start,
+                    motion.start + motion.duration, q, q_to))
+                q, last_end = q_to, motion.start + motion.duration
+        self.motions.sort(key=lambda m: (m.start, m.robot))
+        self._instances = {m.robot: plant.GetModelInstanceByName(m.robot) for m in self.motions}
+        self._intruders = [(plant.GetModelInstanceByName(i.name), i) for i in plan.intruders]
+        ends = [m.end for m in self.motions] + [
+            i.waypoints[-1].time for i in plan.intruders]
+        self.duration = plan.duration if plan.duration is not None else max(ends, default=0) + 1
+
+    def _joints(self, instance, target, scenario, field):
+        name = self.plant.GetModelInstanceName(instance)
+        if isinstance(target, str):
+            pose = scenario.named_poses.get(target)
+            if pose is None:
+                raise InputError(self.source, field, f"unknown pose name '{target}'")
+            if name not in pose:
+                return self.plant.GetPositionsFromArray(instance, self._default_q)
+            target = pose[name]
+        n = self.plant.num_positions(instance)
+        if len(target) != n:
+            raise InputError(self.source, field, f"expected {n} joint positions, got {len(target)}")
+        lo = self.plant.GetPositionsFromArray(instance, self._lower)
+        hi = self.plant.GetPositionsFromArray(instance, self._upper)
+        for k, value in enumerate(target):
+            if not lo[k] <= value <= hi[k]:
+                raise InputError(self.source, f"{field}[{k}]",
+                                 f"joint position {value:.4g} is outside the limits "
+                                 f"[{lo[k]:.4g}, {hi[k]:.4g}]")
+        return np.asarray(target, dtype=float)
+
+    def positions(self, t) -> np.ndarray:
+        """(num_positions,) float64: the plant's positions at time ``t``."""
+        q = self._start_q.copy()
+        for motion in self.motions:  # sorted by start: later motions win
+            if t < motion.start:
+                continue
+            s = min(1.0, (t - motion.start) / (motion.end - motion.start))
+            self.plant.SetPositionsInArray(
+                self._instances[motion.robot], motion.q_from + s * (motion.q_to - motion.q_from), q)
+        for instance, intruder in self._intruders:
+            self.plant.SetPositionsInArray(instance, _walker_positions(intruder, t), q)
+        return q
+
+    def sample(self, motion, step=SAMPLE_STEP) -> list[np.ndarray]:
+        """Plant positions along a motion, no joint moving more than ``step`` between two."""
+        count = max(2, int(np.ceil(np.max(np.abs(motion.q_to - motion.q_from)) / step)) + 1)
+        return [self.positions(t) for t in np.linspace(motion.start, motion.end, count)]
+
+
+def _walker_positions(intruder, t):
+    """A free body's 7 positions [qw, qx, qy, qz, x, y, z] walking the waypoints."""
+    points = np.array([w.xy for w in intruder.waypoints], dtype=float)
+    times = np.array([w.time for w in intruder.waypoints])
+    if t < times[0]:
+        xy, z = points[0], PARKED_Z
+    else:
+        xy = np.array([np.interp(t, times, points[:, 0]), np.interp(t, times, points[:, 1])])
+        z = 0.0
+    k = int(np.clip(np.searchsorted(times, t, "right") - 1, 0, max(len(times) - 2, 0)))
+    heading = points[min(k + 1, len(points) - 1)] - points[k]
+    yaw = np.arctan2(heading[1], heading[0]) if np.any(heading) else 0.0
+    quaternion = RotationMatrix(RollPitchYaw(0, 0, yaw)).ToQuaternion()
+    return np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z(), xy[0], xy[1],
+                     z])
