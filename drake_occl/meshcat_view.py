@@ -28,6 +28,14 @@ def start_meshcat() -> Meshcat:
     return Meshcat(MeshcatParams(host="localhost"))
 
 
+def look_at_workspace(meshcat, grid):
+    """Points meshcat's camera at the work space from a front-left corner above it."""
+    centre = 0.5 * (grid.min + grid.max)
+    extent = grid.max - grid.min
+    eye = centre + np.array([-0.9 * extent[0], -1.1 * extent[1], 1.2 * extent[2] + 1.0])
+    meshcat.SetCameraPose(eye, centre)
+
+
 def add_visualizer(builder, scene_graph, meshcat):
     """The cell's illustration geometry under ``/cell``."""
     from pydrake.geometry import MeshcatVisualizerParams
@@ -113,6 +121,7 @@ def show_poses(meshcat, evaluator, layout, pose_sets, show_covered=False):
     classifier = evaluator.classifier([camera_transform(c) for c in layout.cameras])
     draw_cameras(meshcat, layout, evaluator.cell.camera_model)
     draw_regions(meshcat, scenario.critical_regions)
+    look_at_workspace(meshcat, evaluator.grid)
     visualizer.StartRecording()
     paths, times, points = [], [], 0
     frames = [(name, pose) for name, poses in pose_sets for pose in poses]
@@ -137,6 +146,7 @@ def show_simulation(meshcat, simulation, layout, scenario, max_frames=40):
     grid = simulation.grid
     draw_cameras(meshcat, layout, simulation.cell.camera_model)
     draw_regions(meshcat, scenario.critical_regions)
+    look_at_workspace(meshcat, grid)
     frames = simulation.recorder.frames
     step = max(1, int(np.ceil(len(frames) / max_frames)))
     shown = frames[::step]

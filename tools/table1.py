@@ -9,7 +9,7 @@ them) and coverage maps of every layout's worst poses.
 
     python tools/table1.py [--out out/table1] [--workers 2] [--paper]
 
-Quick settings by default (population 12, 6 generations: about 15 minutes on two
+Quick settings by default (population 20, 12 generations: about 15 minutes on two
 cores); ``--paper`` uses the paper's population 40 and 100 generations.
 """
 
@@ -69,7 +69,7 @@ def main():
     args = parser.parse_args()
     out = Path(args.out)
     (out / "maps").mkdir(parents=True, exist_ok=True)
-    settings = dict(population=40 if args.paper else 12, generations=100 if args.paper else 6,
+    settings = dict(population=40 if args.paper else 20, generations=100 if args.paper else 12,
                     seed=0, workers=args.workers)
     started = time.monotonic()
     rows = []

@@ -1,0 +1,131 @@
+"""Simulating plans: the guard's decisions, the decision log, and bad plans."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_occl.cell_simulation import CellSimulation
+from drake_occl.cli import main
+from drake_occl.evaluation import LayoutEvaluator
+from drake_occl.layout import camera_transform, load_layout
+from drake_occl.plan import load_plan
+from drake_occl.scenario import load_scenario
+
+ROOT = Path(__file__).parents[1]
+CELL = ROOT / "scenarios" / "three_arm_cell.yaml"
+MANUAL_6 = ROOT / "scenarios" / "layouts" / "manual_6.yaml"
+PLANS = ROOT / "scenarios" / "plans"
+
+
+def simulate(plan_path, scenario=CELL, layout=MANUAL_6, **kwargs):
+    simulation = CellSimulation(load_scenario(scenario), load_layout(layout),
+                                load_plan(plan_path), plan_path, **kwargs)
+    return simulation, simulation.run()
+
+
+def test_all_clear_plan_is_clear():
+    _, decisions = simulate(PLANS / "all_clear.yaml")
+    assert len(decisions) == 6 and {d.decision for d in decisions} == {"clear"}
+    assert all(d.swept_m3 > 0.05 for d in decisions)
+
+
+def test_the_person_hides_exactly_one_motion(tmp_path):
+    _, decisions = simulate(PLANS / "person_hides_path.yaml")
+    assert [(d.robot, d.motion, d.decision) for d in decisions] == [
+        ("arm_a", "swing_left", "clear"), ("arm_b", "to_table", "warn")]
+    assert decisions[1].occluded_m3 > 0.001
+    # The same plan without the person: the motion is clear, so it was the person.
+    text = (PLANS / "person_hides_path.yaml").read_text()
+    alone = tmp_path / "alone.yaml"
+    alone.write_text(text[:text.index("intruders:")])
+    _, decisions = simulate(alone)
+    assert [d.decision for d in decisions] == ["clear", "clear"]
+
+
+SMALL = """
+directives:
+  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
+  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.0, 1.0, 0]}}
+workspace: {min: [0, 0, 0], max: [2.5, 2.0, 1.6], voxel_size: 0.08}
+critical_regions: [{name: east, min: [1.8, 0.6, 0.8], max: [2.5, 1.4, 1.6]}]
+named_poses:
+  ready: {arm: [3.1, 0, 0, 0, 1.57, 0]}
+scenarios: [{name: ready, poses: [ready]}]
+"""
+
+
+@pytest.fixture
+def small(write_cell, tmp_path):
+    """A one-arm cell whose only camera looks straight down on the west end (at the
+    arm's height it sees x < 0.9 m), the arm ready facing west, and a plan that
+    turns it east and back."""
+    cell = write_cell(SMALL)
+    layout = tmp_path / "west.yaml"
+    layout.write_text("cameras: [{name: west, position: [0.2, 1.0, 2.0], yaw_deg: 0, "
+                      "pitch_deg: 90}]\n")
+    plan = tmp_path / "plan.yaml"
+    plan.write_text("robots:\n  arm:\n    motions:\n"
+                    "      - {name: east, start: 0.5, duration: 1.0, to: [0, 0, 0, 0, 1.57, 0]}\n"
+                    "      - {name: home, start: 2.0, duration: 1.0, to: ready}\n")
+    return cell, layout, plan
+
+
+def test_a_motion_into_space_no_camera_sees_warns(small):
+    cell, layout, plan = small
+    _, decisions = simulate(plan, cell, layout)
+    east = decisions[0]
+    assert east.decision == "warn" and east.out_of_sight_m3 > 0.05
+    assert east.regions["east"]["out_of_sight_m3"] > 0.005
+
+
+def test_runs_repeat_and_the_log_matches_what_is_printed(small, tmp_path, capsys):
+    cell, layout, plan = small
+    first, second = simulate(plan, cell, layout)[1], simulate(plan, cell, layout)[1]
+    assert first == second
+    events = tmp_path / "events.jsonl"
+    status = main(["simulate", str(cell), "--layout", str(layout), "--plan", str(plan),
+                   "--events", str(events)])
+    assert status == 1  # one motion warned
+    printed = capsys.readouterr().out.strip().splitlines()
+    logged = [json.loads(line) for line in events.read_text().splitlines()]
+    assert len(printed) == len(logged) == 2
+    for line, event in zip(printed, logged):
+        assert f"{event['robot']} {event['motion']}: {event['decision'].upper()}" in line
+        assert f"t={event['time']:6.2f} s" in line
+        assert set(event) >= {"time", "robot", "motion", "decision", "occluded_m3",
+                              "out_of_sight_m3", "regions"}
+    assert [e["decision"] for e in logged] == [d.decision for d in first]
+
+
+def test_detector_in_the_simulation_gives_the_labels_of_detect(small, tmp_path):
+    cell, layout, _ = small
+    still = tmp_path / "still.yaml"
+    still.write_text("duration: 0.3\nrobots:\n  arm: {start: ready}\n")
+    simulation, _ = simulate(still, cell, layout, keep_frames=True)
+    evaluator = LayoutEvaluator(load_scenario(cell), 1)
+    expected = evaluator.labels(
+        evaluator.classifier([camera_transform(c) for c in load_layout(layout).cameras]),
+        evaluator.poses["ready"][0].q)
+    assert len(simulation.recorder.frames) >= 1
+    for _, labels in simulation.recorder.frames:
+        np.testing.assert_array_equal(labels, expected)
+
+
+@pytest.mark.parametrize("plan, field, words", [
+    ("robots:\n  nobody: {motions: []}\n", "robots.nobody", "unknown robot 'nobody'"),
+    ("robots:\n  arm:\n    motions: [{start: 1, to: [0, 0, 0, 0, 3.0, 0]}]\n",
+     "robots.arm.motions[0].to[4]", "outside the limits"),
+    ("intruders: [{name: x, model: package://drake_occl_models/robot_dog.sdf, "
+     "waypoints: [{time: 1, xy: [0, 0]}]}]\n", "intruders[0].model", "robot_dog.sdf"),
+    ("intruders: [{name: x, model: ghost.sdf, waypoints: [{time: 1, xy: [0, 0]}]}]\n",
+     "intruders[0].model", "no such model file"),
+])
+def test_bad_plans_exit_2_naming_file_and_field(small, tmp_path, capsys, plan, field, words):
+    cell, layout, _ = small
+    path = tmp_path / "bad.yaml"
+    path.write_text(plan)
+    assert main(["simulate", str(cell), "--layout", str(layout), "--plan", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: {field}: " in err and words in err and err.count("\n") == 1

@@ -1,0 +1,107 @@
+"""Meshcat scenes in a real browser: headless Chromium opens the static HTML that
+``inspect`` and ``simulate`` save, and a page ``inspect`` serves live."""
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from tests.test_cell_simulation import SMALL
+
+CHROMIUM = shutil.which("chromium")
+# .ci/run installs Debian's chromium; elsewhere the browser tests say what is missing.
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None and not os.environ.get("CI"),
+    reason="needs Debian's chromium (apt-get install chromium), as .ci/run installs it")
+
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def chromium(url, tmp_path, *args):
+    profile = tmp_path / f"profile{len(list(tmp_path.glob('profile*')))}"
+    return subprocess.run([CHROMIUM or "chromium", *FLAGS, f"--user-data-dir={profile}",
+                           "--virtual-time-budget=6000", *args, url],
+                          capture_output=True, text=True, timeout=180)
+
+
+def scene_tree(url, tmp_path):
+    """The names in meshcat's scene tree panel once the page has loaded."""
+    dom = chromium(url, tmp_path, "--dump-dom").stdout
+    return set(re.findall(r'<li class="title">([^<]+)</li>', dom))
+
+
+def screenshot_is_a_picture(url, tmp_path):
+    shot = tmp_path / "shot.png"
+    chromium(url, tmp_path, "--window-size=900,650", f"--screenshot={shot}")
+    pixels = imread(shot)[..., :3]
+    colours = len(np.unique((pixels * 255).astype(np.uint8).reshape(-1, 3), axis=0))
+    return pixels.std() > 0.05 and colours > 50
+
+
+LAYOUT = ("cameras:\n"
+          "  - {name: north_cam, position: [1.2, 2.3, 2.0], yaw_deg: -90, pitch_deg: 40}\n"
+          "  - {name: west_cam, position: [-0.4, 0.8, 2.0], yaw_deg: 10, pitch_deg: 35}\n")
+
+
+def drake_occl(*args):
+    return subprocess.run([sys.executable, "-m", "drake_occl.cli", *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture
+def cell(write_cell, tmp_path):
+    (tmp_path / "layout.yaml").write_text(LAYOUT)
+    return write_cell(SMALL), tmp_path / "layout.yaml"
+
+
+def test_inspect_saves_a_static_page_with_voxels_and_frusta(cell, tmp_path):
+    scenario, layout = cell
+    page = tmp_path / "inspect.html"
+    result = drake_occl("inspect", scenario, "--layout", layout, "--html", page)
+    assert result.returncode == 0, result.stderr
+    names = scene_tree(page.as_uri(), tmp_path)
+    assert {"cameras", "north_cam", "west_cam", "voxels", "occluded", "out_of_sight",
+            "critical_regions", "east", "cell"} <= names
+    assert "covered" not in names
+    assert screenshot_is_a_picture(page.as_uri(), tmp_path)
+
+
+def test_simulate_saves_an_animation_with_the_guard(cell, tmp_path):
+    scenario, layout = cell
+    plan = tmp_path / "plan.yaml"
+    plan.write_text("robots:\n  arm:\n    motions:\n"
+                    "      - {name: turn, start: 0.5, duration: 1.0, to: [0, 0, 0, 0, 1.57, 0]}\n")
+    page = tmp_path / "run.html"
+    result = drake_occl("simulate", scenario, "--layout", layout, "--plan", plan, "--html", page)
+    assert result.returncode in (0, 1), result.stderr
+    names = scene_tree(page.as_uri(), tmp_path)
+    assert {"cameras", "voxels", "guard", "cell"} <= names
+    assert any(name.startswith("00_arm_turn_") for name in names)
+    assert sum(name.startswith(("000_t", "001_t")) for name in names) == 2  # frames over time
+
+
+def test_inspect_serves_a_live_page(cell, tmp_path):
+    scenario, layout = cell
+    server = subprocess.Popen(
+        [sys.executable, "-m", "drake_occl.cli", "inspect", str(scenario), "--layout", str(layout),
+         "--pose", "ready"], stderr=subprocess.PIPE, text=True)
+    try:
+        url = None
+        for line in server.stderr:
+            if line.startswith("serving "):
+                url = line.split()[1]
+                break
+        assert url and url.startswith("http://localhost:")
+        names = scene_tree(url, tmp_path)
+        assert {"cameras", "north_cam", "voxels", "occluded", "cell"} <= names
+        assert screenshot_is_a_picture(url, tmp_path)
+    finally:
+        server.send_signal(signal.SIGINT)
+        assert server.wait(timeout=30) == 0
