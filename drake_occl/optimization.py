@@ -237,7 +237,11 @@ def _write_results(out, algorithm, problem, history, scenario, config):
     (out / "solutions").mkdir(exist_ok=True)
     for i, ind in enumerate(front):
         layout = layout_from_vector(problem.placement, ind.X)
-        solutions.append({"layout": dataclasses.asdict(layout), **ind.get("figures"),
+        figures = ind.get("figures")
+        if set(figures["uncovered_pct"]) != {s.name for s in scenario.scenarios}:
+            uncovered, critical = problem.layout_figures(layout)  # every scenario
+            figures = {"uncovered_pct": uncovered, "critical": critical}
+        solutions.append({"layout": dataclasses.asdict(layout), **figures,
                           "feasible": bool(ind.feas), "file": f"solutions/{i:03d}.yaml"})
         write_atomic(out / "solutions" / f"{i:03d}.yaml", layout_to_yaml(layout))
     feasible = [i for i, s in enumerate(solutions) if s["feasible"]]

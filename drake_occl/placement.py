@@ -114,17 +114,20 @@ class CameraPlacementProblem(ElementwiseProblem):
     def evaluator(self) -> LayoutEvaluator:
         return shared_evaluator(self.scenario_path, self.voxel_size, self.num_cameras)
 
-    def layout_figures(self, layout):
-        """(uncovered, critical) of scenario_figures for a layout, every scenario."""
-        return scenario_figures(self.evaluator().evaluate_layout(layout), self.region_names)
-
-    def figures(self, x):
-        """layout_figures of a decision vector."""
-        return self.layout_figures(layout_from_vector(self.placement, x))
+    def layout_figures(self, layout, scenarios=None):
+        """(uncovered, critical) of scenario_figures for a layout, on the named
+        scenarios (every scenario by default)."""
+        evaluator = self.evaluator()
+        pose_sets = [(s.name, s.aggregate, evaluator.poses[s.name])
+                     for s in evaluator.scenario.scenarios
+                     if scenarios is None or s.name in scenarios]
+        return scenario_figures(evaluator.evaluate_layout(layout, pose_sets=pose_sets),
+                                self.region_names)
 
     def _evaluate(self, x, out, *args, **kwargs):
-        uncovered, critical = self.figures(x)
-        # Every scenario's figures travel with the individual, for the result files.
+        # Only the objectives' scenarios: a single-scenario run renders its own poses.
+        uncovered, critical = self.layout_figures(layout_from_vector(self.placement, x),
+                                                  self.objective_names)
         out["figures"] = {"uncovered_pct": uncovered, "critical": critical}
         out["F"] = np.array([uncovered[name] for name in self.objective_names])
         out["G"] = np.array([self.region_minimum[region] - critical[name][region]

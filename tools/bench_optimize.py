@@ -4,8 +4,11 @@ Prints, as medians over repeated runs, with 4 cameras (the manual layout as the
 candidate) at 5 cm and 2 cm voxels: the time of one candidate evaluation (all 21
 poses of the three scenarios), split into rendering (RgbdSensor depth images,
 min-pooled) and classification (voxel projection once per candidate, then
-Algorithm 1 and the statistics per pose); then the time of one generation of
---population candidates in 1 and 2 worker processes, and evaluations per second.
+Algorithm 1 and the statistics per pose); the same candidate with the cameras
+rendering directly at the detection resolution (116x87, no pooling: faster, but
+thin objects between pixel centres are missed, so not equivalent); then the time
+of one generation of --population candidates in 1 and 2 worker processes, and
+evaluations per second.
 
     python tools/bench_optimize.py [--repeats N] [--population P] [--json]
 """
@@ -20,9 +23,11 @@ from pathlib import Path
 import numpy as np
 from pymoo.parallelization import StarmapParallelization
 
+from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import camera_transform, load_layout
 from drake_occl.occlusion_kernel import FixedCameraClassifier
 from drake_occl.placement import CameraPlacementProblem, RimSampling, shared_evaluator
+from drake_occl.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "three_arm_cell.yaml"
@@ -70,6 +75,12 @@ def main(argv=None):
         figures[f"candidate_ms_{label}"] = 1e3 * median([r + c for r, c in runs])
         figures[f"render_ms_{label}"] = 1e3 * median([r for r, _ in runs])
         figures[f"classify_ms_{label}"] = 1e3 * median([c for _, c in runs])
+    low = load_scenario(SCENARIO, 0.05)
+    low.camera.width, low.camera.height = low.downsample
+    evaluator = LayoutEvaluator(low, len(X_WCs))
+    candidate_times(evaluator, X_WCs)
+    runs = [candidate_times(evaluator, X_WCs) for _ in range(args.repeats)]
+    figures["candidate_ms_5cm_rendered_at_detection_size"] = 1e3 * median([r + c for r, c in runs])
     figures["render_ms"] = figures["render_ms_5cm"]
     figures["classify_ms"] = figures["classify_ms_5cm"]
     figures["poses"] = sum(len(p) for p in evaluator.poses.values())
@@ -100,6 +111,8 @@ def main(argv=None):
         print(f"candidate at {label}: {figures[f'candidate_ms_{label}']:7.1f} ms "
               f"(render {figures[f'render_ms_{label}']:.1f} ms + classify "
               f"{figures[f'classify_ms_{label}']:.1f} ms; target <= {target} ms)")
+    print(f"candidate at 5cm rendered at 116x87 (not equivalent): "
+          f"{figures['candidate_ms_5cm_rendered_at_detection_size']:7.1f} ms")
     for workers in (1, 2):
         print(f"generation of {args.population}, {workers} worker(s): "
               f"{figures[f'generation_s_{workers}_workers']:6.1f} s = "
