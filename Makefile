@@ -1,9 +1,13 @@
 # Two entry points for a fresh machine (Python >= 3.10 with venv):
-#   make demo   creates .venv, installs drake-occl and runs the main job on the default cell
+#   make demo   creates .venv, installs drake-occl and runs the main job on the default cell:
+#               a quick optimization of four cameras, the report against the manual layout,
+#               and the pictures, all in out/demo (rewritten on every run)
 #   make test   creates .venv, installs drake-occl with its test tools, lints and runs the tests
 VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= out
+CELL := scenarios/three_arm_cell.yaml
+DEMO := $(OUT)/demo
 
 $(BIN)/drake-occl: pyproject.toml
 	python3 -m venv $(VENV)
@@ -13,10 +17,16 @@ $(BIN)/drake-occl: pyproject.toml
 
 .PHONY: demo test
 demo: $(BIN)/drake-occl
-	mkdir -p $(OUT)
-	$(BIN)/drake-occl detect scenarios/three_arm_cell.yaml \
-		--layout scenarios/layouts/manual_4.yaml --map $(OUT)/manual_4_map.png
-	@echo "coverage maps: $(OUT)/manual_4_map.png"
+	rm -rf $(DEMO)
+	$(BIN)/drake-occl optimize $(CELL) --out $(DEMO) --population 12 --generations 6 --workers 2
+	$(BIN)/drake-occl report $(CELL) --layout scenarios/layouts/manual_4.yaml \
+		--layout $(DEMO)/selected.yaml --markdown > $(DEMO)/report.md
+	$(BIN)/drake-occl detect $(CELL) --layout $(DEMO)/selected.yaml --map $(DEMO)/selected_map.png \
+		> $(DEMO)/selected_detect.txt
+	$(BIN)/drake-occl detect $(CELL) --layout scenarios/layouts/manual_4.yaml \
+		--map $(DEMO)/manual_4_map.png > /dev/null
+	@cat $(DEMO)/report.md
+	@echo "results and pictures in $(DEMO): pareto.json, selected.yaml, report.md, pareto.png, convergence.png, *_map.png"
 
 test: $(BIN)/drake-occl
 	$(BIN)/ruff check .

@@ -22,31 +22,37 @@ def _positive_float(text):
     return value
 
 
+def _command(commands, name, run, help, layout=True):
+    """A subcommand taking a scenario file, --voxel-size and (optionally) one --layout."""
+    command = commands.add_parser(name, help=help)
+    command.add_argument("scenario", help="scenario file (YAML)")
+    if layout:
+        command.add_argument("--layout", required=True, help="layout file (YAML)")
+    command.add_argument("--voxel-size", type=_positive_float,
+                         help="voxel edge [m], overrides the scenario's workspace.voxel_size")
+    command.set_defaults(run=run)
+    return command
+
+
 def _parser():
     parser = argparse.ArgumentParser(
         prog="drake-occl",
         description="Occlusion-aware camera placement and occlusion detection for robot cells.")
     commands = parser.add_subparsers(dest="command", required=True)
-    detect = commands.add_parser(
-        "detect", help="coverage of a camera layout on every pose of every scenario")
-    detect.add_argument("scenario", help="scenario file (YAML)")
-    detect.add_argument("--layout", required=True, help="layout file (YAML)")
-    detect.add_argument("--voxel-size", type=_positive_float,
-                        help="voxel edge [m], overrides the scenario's workspace.voxel_size")
+    detect = _command(commands, "detect", _detect,
+                      "coverage of a camera layout on every pose of every scenario")
     detect.add_argument("--json", action="store_true", help="print one JSON object")
     detect.add_argument("--map", metavar="PNG",
                         help="also save top-down maps of the worst pose of each scenario")
-    detect.set_defaults(run=_detect)
 
-    optimize = commands.add_parser(
-        "optimize", help="search camera layouts with NSGA-II over the scenarios (Section IV)")
-    optimize.add_argument("scenario", help="scenario file (YAML)")
+    optimize = _command(commands, "optimize", _optimize,
+                        "search camera layouts with NSGA-II over the scenarios (Section IV)",
+                        layout=False)
     optimize.add_argument("--out", required=True, help="folder for the results")
     optimize.add_argument("--cameras", type=int, help="number of cameras (placement.count)")
     optimize.add_argument("--generations", type=int, help="(optimizer.generations)")
     optimize.add_argument("--population", type=int, help="(optimizer.population)")
     optimize.add_argument("--seed", type=int, help="(optimizer.seed)")
-    optimize.add_argument("--voxel-size", type=_positive_float, help="voxel edge [m]")
     optimize.add_argument("--workers", type=int, default=1,
                           help="evaluate each generation in this many processes")
     optimize.add_argument("--dask", metavar="ADDRESS",
@@ -58,51 +64,40 @@ def _parser():
     optimize.add_argument("--no-warm-start", dest="warm_start", action="store_false",
                           help="do not start from the manual layouts in layouts/ next to the "
                           "scenario file")
-    optimize.set_defaults(run=_optimize)
 
-    report = commands.add_parser(
-        "report", help="uncovered volume of layouts per scenario and on unseen random poses")
-    report.add_argument("scenario", help="scenario file (YAML)")
+    report = _command(commands, "report", _report,
+                      "uncovered volume of layouts per scenario and on unseen random poses",
+                      layout=False)
     report.add_argument("--layout", action="append", required=True,
                         help="layout file (YAML); repeat for more")
     report.add_argument("--random-poses", type=int, default=25,
                         help="valid random poses that belong to no scenario (default 25)")
     report.add_argument("--seed", type=int, default=2024, help="seed of the random poses")
-    report.add_argument("--voxel-size", type=_positive_float, help="voxel edge [m]")
     output = report.add_mutually_exclusive_group()
     output.add_argument("--markdown", action="store_true", help="print a markdown table")
     output.add_argument("--json", action="store_true", help="print one JSON object")
-    report.set_defaults(run=_report)
 
-    simulate = commands.add_parser(
-        "simulate", help="run a plan in the deployed cell, checking each motion before it starts")
-    simulate.add_argument("scenario", help="scenario file (YAML)")
-    simulate.add_argument("--layout", required=True, help="layout file (YAML)")
+    simulate = _command(commands, "simulate", _simulate,
+                        "run a plan in the deployed cell, checking each motion before it starts")
     simulate.add_argument("--plan", required=True, help="plan file (YAML)")
     simulate.add_argument("--events", metavar="JSONL", help="write one JSON line per decision")
     simulate.add_argument("--margin", type=_positive_float, default=0.05,
                           help="dilation of the swept volumes [m] (default 0.05)")
     simulate.add_argument("--threshold", type=float, default=0.0,
                           help="hidden volume [m3] in a swept volume above which to warn")
-    simulate.add_argument("--voxel-size", type=_positive_float, help="voxel edge [m]")
     simulate.add_argument("--meshcat", action="store_true",
                           help="show the run in meshcat (address printed) and keep serving")
     simulate.add_argument("--html", metavar="FILE", help="save the run as a static HTML page")
-    simulate.set_defaults(run=_simulate)
 
-    inspect = commands.add_parser(
-        "inspect", help="show the cell, the cameras and the hidden space in meshcat")
-    inspect.add_argument("scenario", help="scenario file (YAML)")
-    inspect.add_argument("--layout", required=True, help="layout file (YAML)")
+    inspect = _command(commands, "inspect", _inspect,
+                       "show the cell, the cameras and the hidden space in meshcat")
     inspect.add_argument("--pose", metavar="NAME",
                          help="one named pose or one scenario's poses (default: every scenario)")
-    inspect.add_argument("--voxel-size", type=_positive_float, help="voxel edge [m]")
     inspect.add_argument("--show-covered", action="store_true", help="draw covered voxels too")
     inspect.add_argument("--html", metavar="FILE",
                          help="save the scene as one static HTML page and exit")
     inspect.add_argument("--serve", action="store_true",
                          help="with --html, keep serving after saving")
-    inspect.set_defaults(run=_inspect)
     return parser
 
 

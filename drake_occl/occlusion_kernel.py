@@ -64,6 +64,22 @@ def classify_voxels(grid, model, X_WCs, depths, tolerance) -> np.ndarray:
     return labels
 
 
+@numba.njit(cache=True, boundscheck=False, inline="always")
+def _project_point(R, p, wx, wy, wz, fx, fy, cx, cy, width, height, z_near, z_far):
+    """(pixel index, -1 outside the frustum; optical depth) of a world point in the
+    camera with rotation R = R_CW and translation p = p_CW."""
+    z = R[2, 0] * wx + R[2, 1] * wy + R[2, 2] * wz + p[2]
+    if z < z_near or z > z_far:
+        return -1, z
+    u = fx * (R[0, 0] * wx + R[0, 1] * wy + R[0, 2] * wz + p[0]) / z + cx
+    if u < 0.0 or u >= width:
+        return -1, z
+    v = fy * (R[1, 0] * wx + R[1, 1] * wy + R[1, 2] * wz + p[1]) / z + cy
+    if v < 0.0 or v >= height:
+        return -1, z
+    return int(v) * width + int(u), z
+
+
 @numba.njit(parallel=True, cache=True, boundscheck=False)
 def _classify_fused(xs, ys, zs, R_CW, p_CW, fx, fy, cx, cy, width, height, z_near, z_far,
                     thresholds, labels):
@@ -74,20 +90,12 @@ def _classify_fused(xs, ys, zs, R_CW, p_CW, fx, fy, cx, cy, width, height, z_nea
             for iz in range(nz):
                 label = OUT_OF_SIGHT
                 for c in range(m):
-                    R = R_CW[c]
-                    z = R[2, 0] * xs[ix] + R[2, 1] * ys[iy] + R[2, 2] * zs[iz] + p_CW[c, 2]
-                    if z < z_near or z > z_far:
-                        continue
-                    x = R[0, 0] * xs[ix] + R[0, 1] * ys[iy] + R[0, 2] * zs[iz] + p_CW[c, 0]
-                    u = fx * x / z + cx
-                    if u < 0.0 or u >= width:
-                        continue
-                    y = R[1, 0] * xs[ix] + R[1, 1] * ys[iy] + R[1, 2] * zs[iz] + p_CW[c, 1]
-                    v = fy * y / z + cy
-                    if v < 0.0 or v >= height:
+                    pixel, z = _project_point(R_CW[c], p_CW[c], xs[ix], ys[iy], zs[iz], fx, fy,
+                                              cx, cy, width, height, z_near, z_far)
+                    if pixel < 0:
                         continue
                     label = OCCLUDED
-                    if np.float32(z) <= thresholds[c, int(v) * width + int(u)]:
+                    if np.float32(z) <= thresholds[c, pixel]:
                         label = COVERED
                         break
                 labels[base + iz] = label
@@ -103,23 +111,10 @@ def _project(xs, ys, zs, R_CW, p_CW, fx, fy, cx, cy, width, height, z_near, z_fa
         for iy in range(ny):
             base = (ix * ny + iy) * nz
             for iz in range(nz):
-                i = base + iz
                 for c in range(m):
-                    R = R_CW[c]
-                    z = R[2, 0] * xs[ix] + R[2, 1] * ys[iy] + R[2, 2] * zs[iz] + p_CW[c, 2]
-                    depths[i, c] = z
-                    pixels[i, c] = -1
-                    if z < z_near or z > z_far:
-                        continue
-                    x = R[0, 0] * xs[ix] + R[0, 1] * ys[iy] + R[0, 2] * zs[iz] + p_CW[c, 0]
-                    u = fx * x / z + cx
-                    if u < 0.0 or u >= width:
-                        continue
-                    y = R[1, 0] * xs[ix] + R[1, 1] * ys[iy] + R[1, 2] * zs[iz] + p_CW[c, 1]
-                    v = fy * y / z + cy
-                    if v < 0.0 or v >= height:
-                        continue
-                    pixels[i, c] = int(v) * width + int(u)
+                    pixels[base + iz, c], depths[base + iz, c] = _project_point(
+                        R_CW[c], p_CW[c], xs[ix], ys[iy], zs[iz], fx, fy, cx, cy, width, height,
+                        z_near, z_far)
 
 
 @numba.njit(cache=True, boundscheck=False, inline="always")
