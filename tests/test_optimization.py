@@ -160,3 +160,13 @@ def test_a_folder_with_another_run_is_refused(small_cell, tmp_path, serial_run, 
     assert main(["optimize", str(small_cell), "--out", str(tmp_path / "serial"),
                  "--seed", "8", "--resume"]) == 2
     assert "other settings (['seed'])" in capsys.readouterr().err
+
+
+def test_more_than_three_objectives_warn(write_cell):
+    from drake_occl.placement import CameraPlacementProblem
+    cell = write_cell(SMALL_CELL.replace(
+        "scenarios:\n", "scenarios:\n" + "".join(
+            f"  - {{name: extra_{k}, poses: [ready]}}\n" for k in range(2))))
+    with pytest.warns(UserWarning, match="4 objectives"):
+        problem = CameraPlacementProblem(cell, 2)
+    assert problem.n_obj == 4 and problem.n_ieq_constr == 4
