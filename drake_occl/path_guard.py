@@ -108,7 +108,8 @@ class PathGuard(LeafSystem):
     def check(self, index, labels, q) -> GuardDecision:
         """The decision for motion ``index`` given labels and plant positions now."""
         motion = self.motions[index]
-        region = self.swept[index] & ~self._scene.near(q, 0.0)
+        swept = self.swept[index]
+        region = swept & ~self._scene.near(q, 0.0, among=swept)
         occluded = region & (labels == OCCLUDED)
         out_of_sight = region & (labels == OUT_OF_SIGHT)
         hidden = {}

@@ -27,15 +27,18 @@ class VoxelOccupancy:
             self._geometries.append((body, inspector.GetPoseInFrame(geometry_id),
                                      *_shape_extent(inspector.GetShape(geometry_id))))
 
-    def near(self, q, margin) -> np.ndarray:
+    def near(self, q, margin, among=None) -> np.ndarray:
         """(grid.count,) bool: voxel centres within ``margin`` [m] of the geometry at ``q``
-        (inside it when ``margin`` is 0)."""
+        (inside it when ``margin`` is 0); only voxels in ``among`` ((grid.count,) bool)
+        are tested when it is given."""
         mask = np.zeros(self.grid.count, dtype=bool)
         self.plant.SetPositions(self._context, q)
         for body, X_BG, kind, half in self._geometries:
             X_WG = self.plant.EvalBodyPoseInWorld(self._context, body) @ X_BG
             reach = np.linalg.norm(half) + margin
             indices = self._indices_in_box(X_WG.translation() - reach, X_WG.translation() + reach)
+            if among is not None:
+                indices = indices[among[indices]]
             if indices.size == 0:
                 continue
             p_G = (self.grid.centres_of(indices) - X_WG.translation()) @ X_WG.rotation().matrix()
