@@ -17,7 +17,6 @@ from pydrake.multibody.plant import (
     CoulombFriction,
     MultibodyPlant,
 )
-from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from pydrake.systems.sensors import RgbdSensor
@@ -25,6 +24,7 @@ from pydrake.systems.sensors import RgbdSensor
 from drake_occl.depth_camera import DepthCameraModel
 from drake_occl.errors import InputError
 from drake_occl.model_packages import add_model_packages
+from drake_occl.poses import robot_names
 from drake_occl.yaml_files import first_line
 
 # The collision-only floor under every cell, for pose checks [m].
@@ -40,7 +40,8 @@ class CellDiagram:
         sensors: the ``RgbdSensor`` of each camera, in order.
         camera_names: their names (also the sensors' system names).
         camera_model: the DepthCameraModel at detection resolution.
-        robots: names of the model instances that have joints to pose.
+        robots: names of the model instances that are robots: positions, all within
+            finite joint limits (a free-floating intruder is not one).
         positions_input: in a kinematic cell, the input port of the plant's
             positions that pose the geometry (None otherwise).
     """
@@ -99,10 +100,7 @@ class CellDiagram:
             builder.Connect(self.scene_graph.get_query_output_port(),
                             sensor.query_object_input_port())
             self.sensors.append(sensor)
-        self.robots = [
-            self.plant.GetModelInstanceName(i)
-            for i in map(ModelInstanceIndex, range(self.plant.num_model_instances()))
-            if self.plant.num_positions(i) > 0]
+        self.robots = robot_names(self.plant)
         self.diagram = None
         if owns_builder:
             self.finish(builder.Build())

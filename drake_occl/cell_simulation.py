@@ -17,6 +17,7 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, 
 
 from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.deployed_cell import add_occlusion_detector
+from drake_occl.errors import InputError
 from drake_occl.meshcat_view import add_visualizer
 from drake_occl.path_guard import DEFAULT_MARGIN, PathGuard
 from drake_occl.plan import PlanTrajectory, intruder_directives
@@ -83,6 +84,12 @@ class CellSimulation:
 
     def __init__(self, scenario, layout, plan, plan_source, margin=DEFAULT_MARGIN,
                  threshold=0.0, meshcat=None, keep_frames=False):
+        taken = {d.add_model.name for d in scenario.directives if d.add_model is not None}
+        for i, intruder in enumerate(plan.intruders):
+            if intruder.name in taken:
+                raise InputError(plan_source, f"intruders[{i}].name",
+                                 f"'{intruder.name}' is taken by a model of the cell or plan")
+            taken.add(intruder.name)
         builder = DiagramBuilder()
         self.cell = build_cell_diagram(scenario, [c.name for c in layout.cameras], builder,
                                        extra_directives=intruder_directives(plan), kinematic=True)
@@ -94,7 +101,8 @@ class CellSimulation:
         self.detector = add_occlusion_detector(builder, self.cell, layout)
         inspector = self.cell.scene_graph.model_inspector()
         robots = sorted({m.robot for m in self.trajectory.motions})
-        everything = [plant.GetModelInstanceName(i) for i in _instances(plant)]
+        everything = [plant.GetModelInstanceName(ModelInstanceIndex(i))
+                      for i in range(plant.num_model_instances())]
         self.guard = builder.AddNamedSystem("path_guard", PathGuard(
             self.grid, self.trajectory,
             {r: VoxelOccupancy(self.grid, plant, inspector, [r]) for r in robots},
@@ -133,6 +141,3 @@ class CellSimulation:
         monitor(self.simulator.get_context())
         return self.decisions()
 
-
-def _instances(plant):
-    return [ModelInstanceIndex(i) for i in range(plant.num_model_instances())]

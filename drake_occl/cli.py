@@ -1,7 +1,8 @@
 """The ``drake-occl`` command line.
 
-Exit status: 0 on success, 2 on bad input (one line on stderr naming the file
-and the field, no traceback).
+Exit status: 0 on success, 2 on bad input or an output that cannot be written
+(one line on stderr naming the file and the field, no traceback), 1 when
+``simulate`` warned about a motion, 130 when ``optimize`` was interrupted.
 """
 
 import argparse
@@ -10,16 +11,26 @@ import sys
 import time
 
 from drake_occl.errors import InputError
+from drake_occl.path_guard import DEFAULT_MARGIN
+
+
+def _number(text):
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
 
 
 def _positive_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
-    if not value > 0:
+    if not _number(text) > 0:
         raise argparse.ArgumentTypeError(f"must be positive, got {text}")
-    return value
+    return float(text)
+
+
+def _non_negative_float(text):
+    if not _number(text) >= 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {text}")
+    return float(text)
 
 
 def _command(commands, name, run, help, layout=True):
@@ -81,9 +92,9 @@ def _parser():
                         "run a plan in the deployed cell, checking each motion before it starts")
     simulate.add_argument("--plan", required=True, help="plan file (YAML)")
     simulate.add_argument("--events", metavar="JSONL", help="write one JSON line per decision")
-    simulate.add_argument("--margin", type=_positive_float, default=0.05,
-                          help="dilation of the swept volumes [m] (default 0.05)")
-    simulate.add_argument("--threshold", type=float, default=0.0,
+    simulate.add_argument("--margin", type=_positive_float, default=DEFAULT_MARGIN,
+                          help=f"dilation of the swept volumes [m] (default {DEFAULT_MARGIN})")
+    simulate.add_argument("--threshold", type=_non_negative_float, default=0.0,
                           help="hidden volume [m3] in a swept volume above which to warn")
     simulate.add_argument("--meshcat", action="store_true",
                           help="show the run in meshcat (address printed) and keep serving")
@@ -112,6 +123,8 @@ def _detect(args):
     evaluator = LayoutEvaluator(scenario, len(layout.cameras))
     results = evaluator.evaluate_layout(layout, keep_labels=bool(args.map))
     if args.map:
+        if not results:
+            raise InputError(scenario.source, "scenarios", "there is no scenario to map")
         from drake_occl.coverage_map import save_coverage_maps
         panels = [(f"{r.name}: {r.worst_pose.pose}, {r.worst_pose.stats.uncovered_pct:.2f} % "
                    "uncovered", r.worst_pose.labels) for r in results]
@@ -163,7 +176,7 @@ def _report(args):
     for path, layout in layouts:
         n = len(layout.cameras)
         evaluator = evaluators.get(n) or evaluators.setdefault(n, LayoutEvaluator(scenario, n))
-        pose_sets = [(s.name, s.aggregate, evaluator.poses[s.name]) for s in scenario.scenarios]
+        pose_sets = evaluator.pose_sets()
         if args.random_poses:
             random = random or unseen_random_poses(evaluator, args.random_poses, args.seed)
             pose_sets.append(("random", "mean", random))
@@ -263,7 +276,7 @@ def main(argv=None):
     args = _parser().parse_args(argv)
     try:
         return args.run(args)
-    except InputError as error:
+    except (InputError, OSError) as error:  # OSError: an output path that cannot be written
         print(f"drake-occl {args.command}: {error}", file=sys.stderr)
         return 2
 

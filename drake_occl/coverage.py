@@ -31,10 +31,6 @@ class CoverageStats:
     def uncovered_pct(self) -> float:
         return 100.0 * self.uncovered_m3 / self.workspace_m3
 
-    @property
-    def covered_pct(self) -> float:
-        return 100.0 * self.covered_m3 / self.workspace_m3
-
     def as_dict(self) -> dict:
         return {
             "covered_m3": self.covered_m3, "occluded_m3": self.occluded_m3,

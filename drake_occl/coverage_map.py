@@ -31,7 +31,9 @@ def draw_coverage_map(ax, grid, labels, cameras=(), regions=(), title=""):
     rgb = np.ones(grid.shape[:2] + (3,))
     rgb -= out_of_sight[..., None] * np.array([0.55, 0.55, 0.55])
     rgb -= occluded[..., None] * np.array([0.0, 0.9, 0.0])
-    extent = (grid.min[0], grid.max[0], grid.min[1], grid.max[1])
+    # The voxel columns' own extent: the last ones may stick out of the box.
+    ends = grid.min + np.array(grid.shape) * grid.size
+    extent = (grid.min[0], ends[0], grid.min[1], ends[1])
     ax.imshow(np.clip(rgb, 0, 1).transpose(1, 0, 2), origin="lower", extent=extent,
               interpolation="nearest")
     for region in regions:

@@ -12,6 +12,5 @@ class InputError(ValueError):
     def __init__(self, source, field, message):
         self.source = str(source)
         self.field = field
-        self.message = message
         where = f"{self.source}: {field}" if field else self.source
         super().__init__(f"{where}: {message}")

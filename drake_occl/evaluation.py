@@ -9,6 +9,7 @@ cameras, not on the robots) and renders and classifies every pose.
 import dataclasses
 
 import numpy as np
+from pydrake.multibody.tree import ModelInstanceIndex
 
 from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.coverage import CoverageCalculator, CoverageStats
@@ -17,6 +18,7 @@ from drake_occl.occlusion_kernel import FixedCameraClassifier
 from drake_occl.poses import PoseResolver, RandomPoseSampler, random_poses, scenario_poses
 from drake_occl.scenario import RandomPoses
 from drake_occl.voxel_grid import VoxelGrid
+from drake_occl.voxel_occupancy import VoxelOccupancy
 
 
 @dataclasses.dataclass
@@ -65,13 +67,21 @@ class LayoutEvaluator:
         self.tolerance = 0.5 * self.grid.size
         self.coverage = CoverageCalculator(self.grid, scenario.critical_regions)
         self.poses = scenario_poses(self.cell, scenario)
-        self._region_centres = [self.grid.centres_of(indices)
-                                for _, indices in self.coverage.region_voxels()]
+        plant = self.cell.plant
+        self._solids = VoxelOccupancy(
+            self.grid, plant, self.cell.scene_graph.model_inspector(),
+            [plant.GetModelInstanceName(ModelInstanceIndex(i))
+             for i in range(plant.num_model_instances())])
+        self._region_voxels = [indices for _, indices in self.coverage.region_voxels()]
+        self._in_regions = np.zeros(self.grid.count, dtype=bool)
+        for indices in self._region_voxels:
+            self._in_regions[indices] = True
         self._occupancy = {}
 
-    @property
-    def num_cameras(self) -> int:
-        return len(self.cell.sensors)
+    def pose_sets(self, names=None):
+        """(name, aggregate, poses) of the scenarios, all or those named."""
+        return [(s.name, s.aggregate, self.poses[s.name]) for s in self.scenario.scenarios
+                if names is None or s.name in names]
 
     def classifier(self, X_WCs) -> FixedCameraClassifier:
         """Moves the cameras to X_WCs and projects the voxels into them."""
@@ -87,18 +97,13 @@ class LayoutEvaluator:
         """Per critical region, which of its voxels hold solid geometry at positions ``q``.
 
         A voxel is occupied when its centre lies inside some collision geometry
-        (SceneGraph's signed distance to the point is not positive). Poses do not
-        depend on the cameras, so this is computed once per pose.
+        (VoxelOccupancy, as the PathGuard counts it). Poses do not depend on the
+        cameras, so this is computed once per pose.
         """
         key = q.tobytes()
         if key not in self._occupancy:
-            plant_context = self.cell.plant_context(self.context)
-            self.cell.plant.SetPositions(plant_context, q)
-            query = self.cell.plant.get_geometry_query_input_port().Eval(plant_context)
-            self._occupancy[key] = [
-                np.array([len(query.ComputeSignedDistanceToPoint(p, 0.0)) > 0 for p in centres],
-                         dtype=bool)
-                for centres in self._region_centres]
+            solid = self._solids.near(q, 0.0, among=self._in_regions)
+            self._occupancy[key] = [solid[indices] for indices in self._region_voxels]
         return self._occupancy[key]
 
     def evaluate(self, X_WCs, keep_labels=False, pose_sets=None) -> list[ScenarioResult]:
@@ -109,7 +114,7 @@ class LayoutEvaluator:
         """
         classifier = self.classifier(X_WCs)
         if pose_sets is None:
-            pose_sets = [(s.name, s.aggregate, self.poses[s.name]) for s in self.scenario.scenarios]
+            pose_sets = self.pose_sets()
 
         def pose_result(pose):
             labels = self.labels(classifier, pose.q)

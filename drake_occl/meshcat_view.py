@@ -154,9 +154,12 @@ def show_simulation(meshcat, simulation, layout, scenario, max_frames=40):
     for path, (_, labels) in zip(paths, shown):
         draw_voxels(meshcat, path, grid, labels)
     animate_frames(meshcat, paths, [time for time, _ in shown])
-    decisions = {(d.robot, d.motion): d for d in simulation.decisions()}
+    # A robot's motions never overlap, so (robot, start) names one motion.
+    decisions = {(d.robot, d.time): d for d in simulation.decisions()}
     for index, motion in enumerate(simulation.guard.motions):
-        decision = decisions[(motion.robot, motion.name)]
+        decision = decisions.get((motion.robot, motion.start))
+        if decision is None:  # the plan's duration ended before this motion
+            continue
         rgb = (1.0, 0.1, 0.1) if decision.decision == "warn" else (0.1, 0.9, 0.2)
         path = f"/guard/{index:02d}_{motion.robot}_{motion.name}_{decision.decision}"
         draw_points(meshcat, path, grid.centres_of(np.flatnonzero(simulation.guard.swept[index])),

@@ -34,7 +34,9 @@ class OcclusionDetector(LeafSystem):
     Input ``depth_image_<name>``: ImageDepth32F, rendered size or detection size.
     Output ``labels``: (grid.count,) uint8 array (OUT_OF_SIGHT, OCCLUDED, COVERED).
     Output ``statistics``: [covered, occluded, out_of_sight, uncovered] in m3, the
-    uncovered percentage, then the covered ratio of each critical region.
+    uncovered percentage, then the covered ratio of each critical region over its
+    whole volume (the detector does not know what fills it; ``detect`` counts the
+    free space only).
 
     ``classify_count`` counts the frames that changed some label input (the first
     frame included), which shows the caching at work.

@@ -112,6 +112,7 @@ def run_optimization(settings, progress=print):
     """Runs (or resumes) an optimization and writes its folder. Returns the pareto dict."""
     scenario = load_scenario(settings.scenario, settings.voxel_size)
     config = _resolved_config(settings, scenario)
+    manual = manual_layouts(scenario, config["cameras"])  # read before the long part
     out = Path(settings.out)
     checkpoint_path = out / "checkpoint.pkl"
     state = _start_or_resume(settings, config, out, checkpoint_path)
@@ -122,8 +123,8 @@ def run_optimization(settings, progress=print):
             [settings.single] if settings.single else None,
             elementwise_runner=runner.runner or LoopedElementwiseEvaluation())
         if state is None:
-            seeds = ([vector_from_layout(load_layout(path)) for path in
-                      manual_layouts(scenario, config["cameras"])] if config["warm_start"] else [])
+            seeds = ([vector_from_layout(layout) for _, layout in manual]
+                     if config["warm_start"] else [])
             algorithm = make_algorithm(settings.single, config["population"], seeds)
             algorithm.setup(problem, termination=get_termination("n_gen", config["generations"]),
                             seed=config["seed"])
@@ -142,7 +143,7 @@ def run_optimization(settings, progress=print):
                 {"config": config, "algorithm": algorithm, "history": history}))
             progress(_progress_line(history, config["generations"], done_before,
                                     time.monotonic() - started, problem.objective_names))
-        pareto = _write_results(out, algorithm, problem, history, scenario, config)
+        pareto = _write_results(out, algorithm, problem, history, scenario, config, manual)
     finally:
         runner.close()
     return pareto
@@ -152,10 +153,10 @@ def _resolved_config(settings, scenario):
     opt = scenario.optimizer
     config = {
         "scenario": str(Path(settings.scenario).resolve()),
-        "cameras": settings.cameras if settings.cameras is not None else scenario.placement.count,
-        "population": settings.population or opt.population,
-        "generations": settings.generations or opt.generations,
-        "seed": settings.seed if settings.seed is not None else opt.seed,
+        "cameras": _given(settings.cameras, scenario.placement.count),
+        "population": _given(settings.population, opt.population),
+        "generations": _given(settings.generations, opt.generations),
+        "seed": _given(settings.seed, opt.seed),
         "voxel_size": scenario.workspace.voxel_size,
         "single": settings.single,
         "warm_start": settings.warm_start,
@@ -166,6 +167,11 @@ def _resolved_config(settings, scenario):
     if settings.workers < 1:
         raise InputError("--workers", None, f"must be at least 1, got {settings.workers}")
     return config
+
+
+def _given(value, default):
+    """A command-line value, or the scenario file's when the option was not given."""
+    return default if value is None else value
 
 
 def _start_or_resume(settings, config, out, checkpoint_path):
@@ -179,7 +185,11 @@ def _start_or_resume(settings, config, out, checkpoint_path):
         return None
     if not checkpoint_path.exists():
         raise InputError(checkpoint_path, None, "no checkpoint to resume from")
-    state = dill.loads(checkpoint_path.read_bytes())
+    try:
+        state = dill.loads(checkpoint_path.read_bytes())
+    except Exception as error:  # a truncated or foreign file: whatever unpickling raises
+        raise InputError(checkpoint_path, None, f"is not a readable checkpoint "
+                         f"({type(error).__name__}); start a new run in another folder") from None
     saved = dict(state["config"], generations=config["generations"])
     if saved != config:
         changed = sorted(k for k in config if saved.get(k) != config[k])
@@ -231,10 +241,12 @@ SELECTION_RULE = ("balanced compromise: the feasible solution minimizing the equ
                   "to the front's ideal and nadir points")
 
 
-def _write_results(out, algorithm, problem, history, scenario, config):
+def _write_results(out, algorithm, problem, history, scenario, config, manual):
     front = sorted(algorithm.opt, key=lambda ind: tuple(ind.F))
     solutions = []
     (out / "solutions").mkdir(exist_ok=True)
+    for stale in (out / "solutions").glob("*.yaml"):  # from an earlier end of this run
+        stale.unlink()
     for i, ind in enumerate(front):
         layout = layout_from_vector(problem.placement, ind.X)
         figures = ind.get("figures")
@@ -256,7 +268,7 @@ def _write_results(out, algorithm, problem, history, scenario, config):
         "seed": config["seed"], "voxel_size": config["voxel_size"],
         "objectives": problem.objective_names, "regions": problem.region_names,
         "solutions": solutions, "selected": selected, "selection_rule": SELECTION_RULE,
-        "baselines": _baselines(scenario, problem),
+        "baselines": _baselines(manual, problem),
     }
     write_atomic(out / "pareto.json", json.dumps(pareto, indent=1))
     write_atomic(out / "history.csv", _history_csv(history))
@@ -267,17 +279,24 @@ def _write_results(out, algorithm, problem, history, scenario, config):
 
 
 def manual_layouts(scenario, num_cameras):
-    """The layout files next to the scenario (``layouts/*.yaml``) with that many cameras."""
-    folder = Path(scenario.source).parent / "layouts"
-    return [path for path in sorted(folder.glob("*.yaml"))
-            if len(load_layout(path).cameras) == num_cameras]
+    """(path, Layout) of the layout files next to the scenario (``layouts/*.yaml``) with
+    that many cameras; files there that are no layouts are passed over."""
+    found = []
+    for path in sorted((Path(scenario.source).parent / "layouts").glob("*.yaml")):
+        try:
+            layout = load_layout(path)
+        except InputError:
+            continue
+        if len(layout.cameras) == num_cameras:
+            found.append((path, layout))
+    return found
 
 
-def _baselines(scenario, problem):
+def _baselines(manual, problem):
     """The manual layouts' figures, to compare the solutions with."""
     baselines = []
-    for path in manual_layouts(scenario, problem.num_cameras):
-        uncovered, critical = problem.layout_figures(load_layout(path))
+    for path, layout in manual:
+        uncovered, critical = problem.layout_figures(layout)
         baselines.append({"file": str(path), "uncovered_pct": uncovered, "critical": critical})
     return baselines
 

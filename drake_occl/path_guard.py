@@ -128,5 +128,7 @@ class PathGuard(LeafSystem):
     def _decide(self, context, state, index):
         decision = self.check(index, self._labels_port.Eval(context),
                               self._positions_port.Eval(context))
-        decisions = context.get_abstract_state(self._state).get_value()
-        state.get_mutable_abstract_state(self._state).set_value(decisions + (decision,))
+        # Motions starting together are handled one after the other on the same
+        # ``state``: append to it, not to the context's value from before them.
+        decisions = state.get_mutable_abstract_state(self._state)
+        decisions.set_value(decisions.get_value() + (decision,))

@@ -26,7 +26,6 @@ from drake_occl.scenario import load_scenario
 
 # Covered ratios are sums of float volumes: allow their rounding in G <= 0.
 COVERAGE_SLACK = 1e-9
-VARIABLES = ("x", "y", "pitch_deg", "yaw_deg")
 
 _EVALUATORS = {}
 
@@ -118,11 +117,9 @@ class CameraPlacementProblem(ElementwiseProblem):
         """(uncovered, critical) of scenario_figures for a layout, on the named
         scenarios (every scenario by default)."""
         evaluator = self.evaluator()
-        pose_sets = [(s.name, s.aggregate, evaluator.poses[s.name])
-                     for s in evaluator.scenario.scenarios
-                     if scenarios is None or s.name in scenarios]
-        return scenario_figures(evaluator.evaluate_layout(layout, pose_sets=pose_sets),
-                                self.region_names)
+        return scenario_figures(
+            evaluator.evaluate_layout(layout, pose_sets=evaluator.pose_sets(scenarios)),
+            self.region_names)
 
     def _evaluate(self, x, out, *args, **kwargs):
         # Only the objectives' scenarios: a single-scenario run renders its own poses.

@@ -25,12 +25,11 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
-from pydrake.multibody.parsing import PackageMap
 
 from drake_occl.errors import InputError
-from drake_occl.model_packages import add_model_packages
+from drake_occl.model_packages import model_file_url
 from drake_occl.poses import PoseResolver
-from drake_occl.yaml_files import first_line, load_typed
+from drake_occl.yaml_files import load_typed
 
 # Where an intruder waits before it enters: far below the floor, out of every frustum.
 PARKED_Z = -100.0
@@ -88,22 +87,11 @@ def load_plan(path) -> Plan:
     """Loads a plan file and resolves intruder model files against its folder."""
     path = Path(path)
     plan = load_typed(path, Plan)
-    package_map = PackageMap()
-    add_model_packages(package_map)
     for i, intruder in enumerate(plan.intruders):
         field = f"intruders[{i}]"
         if not intruder.name:
             raise InputError(path, f"{field}.name", "an intruder needs a name")
-        if "://" not in intruder.model:
-            intruder.model = (path.parent / intruder.model).resolve().as_uri()
-        try:
-            local = Path(intruder.model.removeprefix("file://")) \
-                if intruder.model.startswith("file://") else \
-                Path(package_map.ResolveUrl(intruder.model))
-        except Exception as error:
-            raise InputError(path, f"{field}.model", first_line(error)) from None
-        if not local.is_file():
-            raise InputError(path, f"{field}.model", f"no such model file '{local}'")
+        intruder.model = model_file_url(intruder.model, path.parent, path, f"{field}.model")
         times = [w.time for w in intruder.waypoints]
         if not times or any(b <= a for a, b in zip(times, times[1:])) or times[0] < 0:
             raise InputError(path, f"{field}.waypoints",
@@ -124,27 +112,29 @@ def intruder_directives(plan):
 class PlanTrajectory:
     """The plant's positions over time for a plan: robots and intruders.
 
-    Robots the plan does not name hold the scenario's ``ready`` pose (or their
-    defaults). Resolves every pose against the plant: unknown robots, joint
-    limits and overlapping motions are InputErrors naming the plan file's field.
+    Every robot starts at its ``start`` pose, or else where the scenario's
+    ``ready`` pose puts it (or at its defaults). Resolves every pose against the
+    plant: unknown robots, joint limits, overlapping motions, a duration that
+    ends before a motion starts and intruders that are not one free body are
+    InputErrors naming the plan file's field.
     """
 
     def __init__(self, plan, source, cell, scenario):
         plant = cell.plant
         self.source = str(source)
         self.plant = plant
-        self.plan = plan
-        self._default_q = plant.GetPositions(plant.CreateDefaultContext())
-        self._lower, self._upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+        resolver = PoseResolver(cell, self.source)
         self.motions = []
-        self._start_q = (PoseResolver(cell, scenario.source).named(scenario, "ready", "ready")
-                         if "ready" in scenario.named_poses else self._default_q.copy())
+        self._start_q = (resolver.named(scenario, "ready", "ready")
+                         if "ready" in scenario.named_poses else resolver.default_q.copy())
         for name, robot_plan in plan.robots.items():
             field = f"robots.{name}"
-            if not plant.HasModelInstanceNamed(name) or name in [i.name for i in plan.intruders]:
-                raise InputError(self.source, field, f"unknown robot '{name}'")
+            if name not in cell.robots:
+                raise InputError(self.source, field,
+                                 f"unknown robot '{name}' (robots: {cell.robots})")
             instance = plant.GetModelInstanceByName(name)
-            q = self._joints(instance, robot_plan.start, scenario, f"{field}.start")
+            q = (self._joints(resolver, name, robot_plan.start, scenario, f"{field}.start")
+                 if robot_plan.start else plant.GetPositionsFromArray(instance, self._start_q))
             plant.SetPositionsInArray(instance, q, self._start_q)
             last_end = -np.inf
             for k, motion in enumerate(robot_plan.motions):
@@ -155,38 +145,39 @@ class PlanTrajectory:
                 if motion.start < last_end:
                     raise InputError(self.source, f"{where}.start",
                                      f"starts at {motion.start} s before the previous motion ends")
-                q_to = self._joints(instance, motion.to, scenario, f"{where}.to")
+                q_to = self._joints(resolver, name, motion.to, scenario, f"{where}.to")
                 self.motions.append(ResolvedMotion(
                     name, motion.name or f"motion_{k}", motion.start,
                     motion.start + motion.duration, q, q_to))
                 q, last_end = q_to, motion.start + motion.duration
         self.motions.sort(key=lambda m: (m.start, m.robot))
         self._instances = {m.robot: plant.GetModelInstanceByName(m.robot) for m in self.motions}
-        self._intruders = [(plant.GetModelInstanceByName(i.name), i) for i in plan.intruders]
-        ends = [m.end for m in self.motions] + [
-            i.waypoints[-1].time for i in plan.intruders]
+        self._intruders = []
+        for i, intruder in enumerate(plan.intruders):
+            instance = plant.GetModelInstanceByName(intruder.name)
+            if plant.num_positions(instance) != 7:
+                raise InputError(self.source, f"intruders[{i}].model",
+                                 "an intruder must be one free body (a model with one link)")
+            self._intruders.append((instance, intruder))
+        ends = [m.end for m in self.motions] + [i.waypoints[-1].time for i in plan.intruders]
         self.duration = plan.duration if plan.duration is not None else max(ends, default=0) + 1
+        last_start = max((m.start for m in self.motions), default=0.0)
+        if not self.duration > last_start:
+            raise InputError(self.source, "duration",
+                             f"must be longer than the last motion's start ({last_start} s), "
+                             f"got {self.duration}")
 
-    def _joints(self, instance, target, scenario, field):
-        name = self.plant.GetModelInstanceName(instance)
+    def _joints(self, resolver, name, target, scenario, field):
+        """A robot's joint positions for a pose name or an explicit list."""
         if isinstance(target, str):
             pose = scenario.named_poses.get(target)
             if pose is None:
                 raise InputError(self.source, field, f"unknown pose name '{target}'")
             if name not in pose:
-                return self.plant.GetPositionsFromArray(instance, self._default_q)
+                instance = self.plant.GetModelInstanceByName(name)
+                return self.plant.GetPositionsFromArray(instance, resolver.default_q)
             target = pose[name]
-        n = self.plant.num_positions(instance)
-        if len(target) != n:
-            raise InputError(self.source, field, f"expected {n} joint positions, got {len(target)}")
-        lo = self.plant.GetPositionsFromArray(instance, self._lower)
-        hi = self.plant.GetPositionsFromArray(instance, self._upper)
-        for k, value in enumerate(target):
-            if not lo[k] <= value <= hi[k]:
-                raise InputError(self.source, f"{field}[{k}]",
-                                 f"joint position {value:.4g} is outside the limits "
-                                 f"[{lo[k]:.4g}, {hi[k]:.4g}]")
-        return np.asarray(target, dtype=float)
+        return resolver.joints(name, target, field)
 
     def positions(self, t) -> np.ndarray:
         """(num_positions,) float64: the plant's positions at time ``t``."""
@@ -216,9 +207,15 @@ def _walker_positions(intruder, t):
     else:
         xy = np.array([np.interp(t, times, points[:, 0]), np.interp(t, times, points[:, 1])])
         z = 0.0
+    # Facing along the current segment; where the walker stands still (a repeated
+    # waypoint, or after the last), along the last segment it walked.
     k = int(np.clip(np.searchsorted(times, t, "right") - 1, 0, max(len(times) - 2, 0)))
-    heading = points[min(k + 1, len(points) - 1)] - points[k]
-    yaw = np.arctan2(heading[1], heading[0]) if np.any(heading) else 0.0
+    yaw = 0.0
+    for j in range(min(k + 1, len(points) - 1), 0, -1):
+        heading = points[j] - points[j - 1]
+        if np.any(heading):
+            yaw = np.arctan2(heading[1], heading[0])
+            break
     quaternion = RotationMatrix(RollPitchYaw(0, 0, yaw)).ToQuaternion()
     return np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z(), xy[0], xy[1],
                      z])

@@ -10,6 +10,7 @@ reports it.
 import dataclasses
 
 import numpy as np
+from pydrake.multibody.tree import ModelInstanceIndex
 
 from drake_occl.errors import InputError
 
@@ -24,6 +25,26 @@ class LabeledPose:
     q: np.ndarray
 
 
+def instance_limits(plant, instance):
+    """(lower, upper) joint position limits of one model instance, (n,) float64 each."""
+    return (plant.GetPositionsFromArray(instance, plant.GetPositionLowerLimits()),
+            plant.GetPositionsFromArray(instance, plant.GetPositionUpperLimits()))
+
+
+def robot_names(plant):
+    """The model instances that are robots: they have positions, all within finite
+    limits (free bodies such as a walking person are not robots)."""
+    names = []
+    for i in range(plant.num_model_instances()):
+        instance = ModelInstanceIndex(i)
+        if plant.num_positions(instance) == 0:
+            continue
+        lo, hi = instance_limits(plant, instance)
+        if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+            names.append(plant.GetModelInstanceName(instance))
+    return names
+
+
 class PoseResolver:
     """Turns poses of a scenario into plant position vectors, checking each value."""
 
@@ -33,8 +54,6 @@ class PoseResolver:
         self.plant = cell.plant
         self.source = source
         self.default_q = self.plant.GetPositions(self.plant.CreateDefaultContext()).copy()
-        self._lower = self.plant.GetPositionLowerLimits()
-        self._upper = self.plant.GetPositionUpperLimits()
 
     def positions(self, pose, field, base=None) -> np.ndarray:
         """(num_positions,) float64: ``base`` (or the defaults) with ``pose`` applied."""
@@ -43,21 +62,24 @@ class PoseResolver:
             if not self.plant.HasModelInstanceNamed(name):
                 raise InputError(self.source, f"{field}.{name}",
                                  f"unknown model instance '{name}' (robots: {self.cell.robots})")
-            instance = self.plant.GetModelInstanceByName(name)
-            n = self.plant.num_positions(instance)
-            if len(values) != n:
-                raise InputError(self.source, f"{field}.{name}",
-                                 f"expected {n} joint positions, got {len(values)}")
-            lo = self.plant.GetPositionsFromArray(instance, self._lower)
-            hi = self.plant.GetPositionsFromArray(instance, self._upper)
-            for k, value in enumerate(values):
-                if not lo[k] <= value <= hi[k]:
-                    raise InputError(
-                        self.source, f"{field}.{name}[{k}]",
-                        f"joint position {value:.4g} is outside the limits "
-                        f"[{lo[k]:.4g}, {hi[k]:.4g}]")
-            self.plant.SetPositionsInArray(instance, np.asarray(values, float), q)
+            self.plant.SetPositionsInArray(
+                self.plant.GetModelInstanceByName(name),
+                self.joints(name, values, f"{field}.{name}"), q)
         return q
+
+    def joints(self, name, values, field) -> np.ndarray:
+        """One instance's joint positions, checked for count and limits: (n,) float64."""
+        instance = self.plant.GetModelInstanceByName(name)
+        n = self.plant.num_positions(instance)
+        if len(values) != n:
+            raise InputError(self.source, field, f"expected {n} joint positions, got {len(values)}")
+        lo, hi = instance_limits(self.plant, instance)
+        for k, value in enumerate(values):
+            if not lo[k] <= value <= hi[k]:
+                raise InputError(self.source, f"{field}[{k}]",
+                                 f"joint position {value:.4g} is outside the limits "
+                                 f"[{lo[k]:.4g}, {hi[k]:.4g}]")
+        return np.asarray(values, dtype=float)
 
     def named(self, scenario, name, field) -> np.ndarray:
         if name not in scenario.named_poses:
@@ -94,14 +116,11 @@ class RandomPoseSampler:
     def sample(self, rng, base_q, moving, source, field) -> np.ndarray:
         """A valid pose: the instances named in ``moving`` drawn at random, the rest
         as in ``base_q``. Raises InputError after MAX_TRIES_PER_POSE failures."""
-        lower = self.plant.GetPositionLowerLimits()
-        upper = self.plant.GetPositionUpperLimits()
+        instances = [self.plant.GetModelInstanceByName(name) for name in moving]
+        limits = [instance_limits(self.plant, instance) for instance in instances]
         for _ in range(MAX_TRIES_PER_POSE):
             q = base_q.copy()
-            for name in moving:
-                instance = self.plant.GetModelInstanceByName(name)
-                lo = self.plant.GetPositionsFromArray(instance, lower)
-                hi = self.plant.GetPositionsFromArray(instance, upper)
+            for instance, (lo, hi) in zip(instances, limits):
                 self.plant.SetPositionsInArray(instance, rng.uniform(lo, hi), q)
             if not self.in_collision(q):
                 return q

@@ -42,7 +42,8 @@ def _row(name, s):
 
 def table1_json(rows, random_spec) -> dict:
     """The ``report --json`` object. ``rows``: (layout file, camera count, results),
-    the results' last entry being the random unseen poses (aggregate ``mean``)."""
+    the results ending with the random unseen poses (aggregate ``mean``) when any
+    were asked for."""
     return {
         "random_poses": random_spec,
         "layouts": [{

@@ -11,11 +11,11 @@ import dataclasses
 import typing
 from pathlib import Path
 
-from pydrake.multibody.parsing import ModelDirective, PackageMap
+from pydrake.multibody.parsing import ModelDirective
 from pydrake.systems.sensors import CameraConfig
 
 from drake_occl.errors import InputError
-from drake_occl.model_packages import add_model_packages
+from drake_occl.model_packages import model_file_url
 from drake_occl.yaml_files import first_line, load_typed
 
 # A robot pose: model instance name -> joint positions (radians, metres), in the
@@ -145,25 +145,12 @@ def load_scenario(path, voxel_size=None) -> Scenario:
 
 def _resolve_model_files(scenario, folder):
     """Turns relative ``file:`` paths into ``file://`` URLs and checks they exist."""
-    package_map = PackageMap()
-    add_model_packages(package_map)
     for i, directive in enumerate(scenario.directives):
         for kind in ("add_model", "add_directives"):
             item = getattr(directive, kind)
-            if item is None:
-                continue
-            field = f"directives[{i}].{kind}.file"
-            if "://" not in item.file:
-                item.file = (folder / item.file).resolve().as_uri()
-            if item.file.startswith("file://"):
-                local = Path(item.file[len("file://"):])
-            else:
-                try:
-                    local = Path(package_map.ResolveUrl(item.file))
-                except Exception as error:
-                    raise InputError(scenario.source, field, first_line(error)) from None
-            if not local.is_file():
-                raise InputError(scenario.source, field, f"no such model file '{local}'")
+            if item is not None:
+                item.file = model_file_url(item.file, folder, scenario.source,
+                                           f"directives[{i}].{kind}.file")
 
 
 def _check(scenario):

@@ -3,12 +3,13 @@
 Used for swept volumes (the voxels within a margin of a robot anywhere along a
 motion) and for the space solid geometry fills at an instant. Distances are
 computed exactly from each collision shape's own frame for boxes, cylinders,
-spheres and capsules; any other shape counts as the box around its convex hull
-(larger, so on the safe side).
+spheres and capsules; an ellipsoid counts as the box around it and a mesh as the
+box around its convex hull (larger, so on the safe side). A half space fills no
+voxel of a bounded work space's interest and is left out.
 """
 
 import numpy as np
-from pydrake.geometry import Box, Capsule, Cylinder, Role, Sphere
+from pydrake.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Role, Sphere
 
 
 class VoxelOccupancy:
@@ -24,8 +25,11 @@ class VoxelOccupancy:
             body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
             if body is None or int(body.model_instance()) not in instances:
                 continue
+            shape = inspector.GetShape(geometry_id)
+            if isinstance(shape, HalfSpace):
+                continue
             self._geometries.append((body, inspector.GetPoseInFrame(geometry_id),
-                                     *_shape_extent(inspector.GetShape(geometry_id))))
+                                     *_shape_extent(shape)))
 
     def near(self, q, margin, among=None) -> np.ndarray:
         """(grid.count,) bool: voxel centres within ``margin`` [m] of the geometry at ``q``
@@ -70,6 +74,8 @@ def _shape_extent(shape):
     if isinstance(shape, Capsule):
         return "capsule", np.array([shape.radius(), shape.radius(),
                                     shape.length() / 2 + shape.radius()])
+    if isinstance(shape, Ellipsoid):
+        return "box", np.array([shape.a(), shape.b(), shape.c()])
     vertices = shape.GetConvexHull().vertices()
     corners = np.array([vertices[i] for i in range(len(vertices))])
     return "box", np.abs(corners).max(axis=0)

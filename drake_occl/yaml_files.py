@@ -17,7 +17,10 @@ def load_typed(path, schema):
     path = Path(path)
     if not path.is_file():
         raise InputError(path, None, "no such file")
-    text = path.read_text()
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise InputError(path, None, "is not a UTF-8 text file") from None
     try:
         return yaml_load_typed(schema=schema, data=text)
     except Exception as error:  # Drake raises RuntimeError, ValueError, TypeError.

@@ -99,6 +99,23 @@ def test_runs_repeat_and_the_log_matches_what_is_printed(small, tmp_path, capsys
     assert [e["decision"] for e in logged] == [d.decision for d in first]
 
 
+def test_motions_starting_together_are_all_decided(tmp_path):
+    plan = tmp_path / "together.yaml"
+    plan.write_text("robots:\n"
+                    "  arm_a: {motions: [{name: a, start: 0.5, to: [0.3, 0, 0, 0, 1.57, 0]}]}\n"
+                    "  arm_b: {motions: [{name: b, start: 0.5, to: [-0.3, 0, 0, 0, 1.57, 0]}]}\n")
+    _, decisions = simulate(plan)
+    assert sorted((d.robot, d.time) for d in decisions) == [("arm_a", 0.5), ("arm_b", 0.5)]
+
+
+def test_negative_threshold_is_refused(small, capsys):
+    cell, layout, plan = small
+    with pytest.raises(SystemExit) as exit_:
+        main(["simulate", str(cell), "--layout", str(layout), "--plan", str(plan),
+              "--threshold", "-1"])
+    assert exit_.value.code == 2 and "--threshold: must be 0 or more" in capsys.readouterr().err
+
+
 def test_detector_in_the_simulation_gives_the_labels_of_detect(small, tmp_path):
     cell, layout, _ = small
     still = tmp_path / "still.yaml"
@@ -121,6 +138,12 @@ def test_detector_in_the_simulation_gives_the_labels_of_detect(small, tmp_path):
      "waypoints: [{time: 1, xy: [0, 0]}]}]\n", "intruders[0].model", "robot_dog.sdf"),
     ("intruders: [{name: x, model: ghost.sdf, waypoints: [{time: 1, xy: [0, 0]}]}]\n",
      "intruders[0].model", "no such model file"),
+    ("intruders: [{name: x, model: package://drake_occl_models/industrial_arm.sdf, "
+     "waypoints: [{time: 1, xy: [0, 0]}]}]\n", "intruders[0].model", "one free body"),
+    ("intruders: [{name: arm, waypoints: [{time: 1, xy: [0, 0]}]}]\n",
+     "intruders[0].name", "'arm' is taken"),
+    ("duration: 0.5\nrobots:\n  arm:\n    motions: [{start: 1, to: ready}]\n",
+     "duration", "longer than the last motion's start"),
 ])
 def test_bad_plans_exit_2_naming_file_and_field(small, tmp_path, capsys, plan, field, words):
     cell, layout, _ = small

@@ -144,6 +144,7 @@ def test_short_run_on_the_default_cell_beats_manual_4(tmp_path):
 @pytest.mark.parametrize("edit, args, words", [
     (lambda t: t.replace("x: [0, 2]", "x: [2, 0]"), [], "placement.x: expected bounds"),
     (lambda t: t, ["--cameras", "0"], "--cameras: must be at least 1"),
+    (lambda t: t, ["--population", "0"], "--population: must be at least 2"),
     (lambda t: t, ["--single", "nowhere"], "--single: unknown scenario 'nowhere'"),
     (lambda t: t, ["--dask", "tcp://127.0.0.1:9"], "--dask: cannot reach the Dask scheduler"),
 ])
@@ -152,6 +153,13 @@ def test_bad_input_exits_2(write_cell, tmp_path, capsys, edit, args, words):
     assert main(["optimize", str(cell), "--out", str(tmp_path / "o"), *args]) == 2
     err = capsys.readouterr().err
     assert words in err and err.count("\n") == 1
+
+
+def test_a_corrupt_checkpoint_is_refused(small_cell, tmp_path, capsys):
+    (tmp_path / "cut").mkdir()
+    (tmp_path / "cut" / "checkpoint.pkl").write_bytes(b"not a pickle")
+    assert main(["optimize", str(small_cell), "--out", str(tmp_path / "cut"), "--resume"]) == 2
+    assert "is not a readable checkpoint" in capsys.readouterr().err
 
 
 def test_a_folder_with_another_run_is_refused(small_cell, tmp_path, serial_run, capsys):
