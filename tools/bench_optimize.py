@@ -54,10 +54,6 @@ def candidate_times(evaluator, X_WCs):
     return render, classify
 
 
-def median(values):
-    return statistics.median(values)
-
-
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
@@ -72,15 +68,15 @@ def main(argv=None):
         evaluator = shared_evaluator(SCENARIO, voxel_size, len(X_WCs))
         candidate_times(evaluator, X_WCs)  # warm up: compiled kernels, occupancy
         runs = [candidate_times(evaluator, X_WCs) for _ in range(args.repeats)]
-        figures[f"candidate_ms_{label}"] = 1e3 * median([r + c for r, c in runs])
-        figures[f"render_ms_{label}"] = 1e3 * median([r for r, _ in runs])
-        figures[f"classify_ms_{label}"] = 1e3 * median([c for _, c in runs])
+        figures[f"candidate_ms_{label}"] = 1e3 * statistics.median([r + c for r, c in runs])
+        figures[f"render_ms_{label}"] = 1e3 * statistics.median([r for r, _ in runs])
+        figures[f"classify_ms_{label}"] = 1e3 * statistics.median([c for _, c in runs])
     low = load_scenario(SCENARIO, 0.05)
     low.camera.width, low.camera.height = low.downsample
     evaluator = LayoutEvaluator(low, len(X_WCs))
     candidate_times(evaluator, X_WCs)
     runs = [candidate_times(evaluator, X_WCs) for _ in range(args.repeats)]
-    figures["candidate_ms_5cm_rendered_at_detection_size"] = 1e3 * median([r + c for r, c in runs])
+    figures["candidate_ms_5cm_rendered_at_detection_size"] = 1e3 * statistics.median([r + c for r, c in runs])
     figures["render_ms"] = figures["render_ms_5cm"]
     figures["classify_ms"] = figures["classify_ms_5cm"]
     figures["poses"] = sum(len(p) for p in evaluator.poses.values())
