@@ -76,7 +76,8 @@ def main(argv=None):
     evaluator = LayoutEvaluator(low, len(X_WCs))
     candidate_times(evaluator, X_WCs)
     runs = [candidate_times(evaluator, X_WCs) for _ in range(args.repeats)]
-    figures["candidate_ms_5cm_rendered_at_detection_size"] = 1e3 * statistics.median([r + c for r, c in runs])
+    figures["candidate_ms_5cm_rendered_at_detection_size"] = 1e3 * statistics.median(
+        [r + c for r, c in runs])
     figures["render_ms"] = figures["render_ms_5cm"]
     figures["classify_ms"] = figures["classify_ms_5cm"]
     figures["poses"] = sum(len(p) for p in evaluator.poses.values())
