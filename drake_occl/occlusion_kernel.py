@@ -218,8 +218,9 @@ def _update_changed(changed, changed_counts, offsets, ray_voxels, ray_depths, le
             for j in range(old[k], new[k]):
                 v = ray_voxels[j]
                 if lo <= v < hi:
+                    if counts[v] == 0:  # write a label only when it changes
+                        labels[v] = COVERED
                     counts[v] += 1
-                    labels[v] = COVERED
             for j in range(new[k], old[k]):
                 v = ray_voxels[j]
                 if lo <= v < hi:

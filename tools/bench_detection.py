@@ -77,14 +77,17 @@ def incremental_frames(deployed, depths, repeats):
             d[changed] = np.where(np.isfinite(nearer), nearer, rng.uniform(1, 4, changed.sum()))
         frames += [frame, depths]
     deployed.update(depths)
-    times = []
+    times, results = [], []
     for frame in frames:
         start = time.perf_counter()
         labels = deployed.update(frame)
         times.append(time.perf_counter() - start)
+        results.append(labels.copy())  # as the OcclusionDetector copies each frame's labels
+        share = deployed.changed_pixels / (deployed.num_cameras * deployed.model.pixels)
+    # Checked after the timing, so that full classifications do not cool the caches.
+    for frame, labels in zip(frames, results):
         if not np.array_equal(labels, deployed.classify(frame)):
             sys.exit("event-driven labels differ from a full classification")
-    share = deployed.changed_pixels / (deployed.num_cameras * deployed.model.pixels)
     deployed.update(depths)
     return statistics.median(times), share
 
@@ -105,6 +108,7 @@ def robot_motion_frame(evaluator, deployed, depths):
         start = time.perf_counter()
         labels = deployed.update(moved)
         times.append(time.perf_counter() - start)
+        labels = labels.copy()
     if not np.array_equal(labels, deployed.classify(moved)):
         sys.exit("event-driven labels differ from a full classification")
     share = deployed.changed_pixels / (deployed.num_cameras * deployed.model.pixels)
