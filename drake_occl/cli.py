@@ -178,6 +178,9 @@ def _report(args):
         evaluator = evaluators.get(n) or evaluators.setdefault(n, LayoutEvaluator(scenario, n))
         pose_sets = evaluator.pose_sets()
         if args.random_poses:
+            if not evaluator.cell.robots:
+                raise InputError("--random-poses", None,
+                                 "the cell has no robots to move: pass --random-poses 0")
             random = random or unseen_random_poses(evaluator, args.random_poses, args.seed)
             pose_sets.append(("random", "mean", random))
         rows.append((path, n, evaluator.evaluate_layout(layout, pose_sets=pose_sets)))
