@@ -74,3 +74,16 @@ def test_bad_input(files, capsys):
     cell, layouts = files
     status, _, err = run(capsys, cell, *layouts, "--random-poses", "-1")
     assert status == 2 and "--random-poses: must be 0 or more" in err
+
+
+def test_a_cell_without_robots_needs_no_random_poses(load_cell, tmp_path, capsys):
+    cell = load_cell("""
+        workspace: {min: [0, 0, 0], max: [1, 1, 1], voxel_size: 0.1}
+        scenarios: [{name: empty, poses: [{}]}]
+        """)
+    layout = tmp_path / "layout.yaml"
+    layout.write_text(LAYOUTS["one"])
+    status, _, err = run(capsys, cell.source, "--layout", str(layout))
+    assert status == 2 and "pass --random-poses 0" in err
+    status, out, _ = run(capsys, cell.source, "--layout", str(layout), "--random-poses", "0")
+    assert status == 0 and "empty %" in out
