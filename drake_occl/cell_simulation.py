@@ -11,7 +11,6 @@ cameras would), and the PathGuard decides at each motion's start.
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
 
@@ -101,12 +100,10 @@ class CellSimulation:
         self.detector = add_occlusion_detector(builder, self.cell, layout)
         inspector = self.cell.scene_graph.model_inspector()
         robots = sorted({m.robot for m in self.trajectory.motions})
-        everything = [plant.GetModelInstanceName(ModelInstanceIndex(i))
-                      for i in range(plant.num_model_instances())]
         self.guard = builder.AddNamedSystem("path_guard", PathGuard(
             self.grid, self.trajectory,
             {r: VoxelOccupancy(self.grid, plant, inspector, [r]) for r in robots},
-            VoxelOccupancy(self.grid, plant, inspector, everything),
+            VoxelOccupancy(self.grid, plant, inspector),
             scenario.critical_regions, margin, threshold))
         builder.Connect(self.detector.labels_output_port(), self.guard.labels_input_port())
         builder.Connect(positions.positions_output_port(), self.guard.positions_input_port())

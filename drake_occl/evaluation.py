@@ -9,7 +9,6 @@ cameras, not on the robots) and renders and classifies every pose.
 import dataclasses
 
 import numpy as np
-from pydrake.multibody.tree import ModelInstanceIndex
 
 from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.coverage import CoverageCalculator, CoverageStats
@@ -67,11 +66,8 @@ class LayoutEvaluator:
         self.tolerance = 0.5 * self.grid.size
         self.coverage = CoverageCalculator(self.grid, scenario.critical_regions)
         self.poses = scenario_poses(self.cell, scenario)
-        plant = self.cell.plant
-        self._solids = VoxelOccupancy(
-            self.grid, plant, self.cell.scene_graph.model_inspector(),
-            [plant.GetModelInstanceName(ModelInstanceIndex(i))
-             for i in range(plant.num_model_instances())])
+        self._solids = VoxelOccupancy(self.grid, self.cell.plant,
+                                      self.cell.scene_graph.model_inspector())
         self._region_voxels = [indices for _, indices in self.coverage.region_voxels()]
         self._in_regions = np.zeros(self.grid.count, dtype=bool)
         for indices in self._region_voxels:

@@ -11,9 +11,17 @@ guard warned, green when clear). One frame of voxels is visible at a time.
 """
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba
+from pydrake.geometry import (
+    Meshcat,
+    MeshcatParams,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    Rgba,
+)
 from pydrake.perception import BaseField, Fields, PointCloud
+from pydrake.systems.framework import DiagramBuilder
 
+from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.layout import camera_transform
 from drake_occl.occlusion_kernel import COVERED, OCCLUDED, OUT_OF_SIGHT
 
@@ -38,7 +46,6 @@ def look_at_workspace(meshcat, grid):
 
 def add_visualizer(builder, scene_graph, meshcat):
     """The cell's illustration geometry under ``/cell``."""
-    from pydrake.geometry import MeshcatVisualizerParams
     return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
                                           MeshcatVisualizerParams(prefix="cell"))
 
@@ -109,9 +116,6 @@ def animate_frames(meshcat, paths, times):
 def show_poses(meshcat, evaluator, layout, pose_sets, show_covered=False):
     """The cell, cameras, regions and the voxels of each pose, one pose per second of
     animation. ``pose_sets``: (scenario name, LabeledPose list). Returns the point count."""
-    from pydrake.systems.framework import DiagramBuilder
-
-    from drake_occl.cell_diagram import build_cell_diagram
     scenario = evaluator.scenario
     builder = DiagramBuilder()
     view = build_cell_diagram(scenario, [], builder)

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.multibody.parsing import AddModel, ModelDirective
 
 from drake_occl.errors import InputError
 from drake_occl.model_packages import model_file_url
@@ -105,7 +106,6 @@ def load_plan(path) -> Plan:
 
 def intruder_directives(plan):
     """The plan's intruders as Drake add_model directives (free bodies)."""
-    from pydrake.multibody.parsing import AddModel, ModelDirective
     return [ModelDirective(add_model=AddModel(name=i.name, file=i.model)) for i in plan.intruders]
 
 

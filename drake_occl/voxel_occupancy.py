@@ -15,11 +15,13 @@ from pydrake.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Role,
 class VoxelOccupancy:
     """The collision geometry of some model instances, voxelized on a grid."""
 
-    def __init__(self, grid, plant, inspector, instance_names):
+    def __init__(self, grid, plant, inspector, instance_names=None):
+        """``instance_names``: the models whose geometry counts; None: every model."""
         self.grid = grid
         self.plant = plant
         self._context = plant.CreateDefaultContext()
-        instances = {int(plant.GetModelInstanceByName(n)) for n in instance_names}
+        instances = (set(range(plant.num_model_instances())) if instance_names is None else
+                     {int(plant.GetModelInstanceByName(n)) for n in instance_names})
         self._geometries = []  # (body, X_BG, shape kind, half sizes)
         for geometry_id in inspector.GetAllGeometryIds(Role.kProximity):
             body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
