@@ -3,6 +3,7 @@
 #               a quick optimization of four cameras, the report against the manual layout,
 #               and the pictures, all in out/demo (rewritten on every run)
 #   make test   creates .venv, installs drake-occl with its test tools, lints and runs the tests
+#               (all but those marked slow; make test-slow runs those)
 VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= out
@@ -15,7 +16,7 @@ $(BIN)/drake-occl: pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@
 
-.PHONY: demo test
+.PHONY: demo test test-slow
 demo: $(BIN)/drake-occl
 	rm -rf $(DEMO)
 	$(BIN)/drake-occl optimize $(CELL) --out $(DEMO) --population 12 --generations 6 --workers 2
@@ -31,3 +32,6 @@ demo: $(BIN)/drake-occl
 test: $(BIN)/drake-occl
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
+
+test-slow: $(BIN)/drake-occl
+	$(BIN)/python -m pytest -q -m slow

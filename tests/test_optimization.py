@@ -130,6 +130,7 @@ def test_single_scenario_ga(small_cell, tmp_path):
     assert set(pareto["solutions"][0]["uncovered_pct"]) == {"ready", "moving"}
 
 
+@pytest.mark.slow
 def test_short_run_on_the_default_cell_beats_manual_4(tmp_path):
     root = Path(__file__).parents[1]
     pareto = optimize(root / "scenarios" / "three_arm_cell.yaml", tmp_path / "default",
