@@ -118,7 +118,7 @@ def _detect(args):
     from drake_occl.reports import detection_json, detection_table
     from drake_occl.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario, voxel_size=args.voxel_size)
+    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size)
     layout = load_layout(args.layout)
     evaluator = LayoutEvaluator(scenario, len(layout.cameras))
     results = evaluator.evaluate_layout(layout, keep_labels=bool(args.map))
@@ -170,7 +170,7 @@ def _report(args):
 
     if args.random_poses < 0:
         raise InputError("--random-poses", None, f"must be 0 or more, got {args.random_poses}")
-    scenario = load_scenario(args.scenario, voxel_size=args.voxel_size)
+    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size)
     layouts = [(path, load_layout(path)) for path in args.layout]
     evaluators, rows, random = {}, [], None
     for path, layout in layouts:
@@ -198,7 +198,7 @@ def _simulate(args):
     from drake_occl.plan import load_plan
     from drake_occl.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario, voxel_size=args.voxel_size)
+    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size)
     layout = load_layout(args.layout)
     plan = load_plan(args.plan)
     show = args.meshcat or args.html
@@ -231,7 +231,7 @@ def _inspect(args):
     from drake_occl.poses import PoseResolver
     from drake_occl.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario, voxel_size=args.voxel_size)
+    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size)
     layout = load_layout(args.layout)
     evaluator = LayoutEvaluator(scenario, len(layout.cameras))
     if args.pose is None:

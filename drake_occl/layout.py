@@ -1,6 +1,6 @@
 """Camera layouts: where each camera is mounted and where it looks.
 
-A layout file (DESIGN section 5) lists cameras by position and by yaw, pitch and
+A layout file (docs/design.md, section 5) lists cameras by position and by yaw, pitch and
 roll in degrees. :func:`camera_pose_in_world` is the one place that turns those
 angles into Drake's camera frame (+z forward, +x right, +y down).
 """

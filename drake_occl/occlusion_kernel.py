@@ -2,7 +2,7 @@
 
 A voxel is ``OUT_OF_SIGHT`` when no camera's frustum holds its centre,
 ``COVERED`` when some camera holds it and it lies in front of the surface that
-camera measured along its ray, and ``OCCLUDED`` otherwise (DESIGN section 4).
+camera measured along its ray, and ``OCCLUDED`` otherwise (docs/design.md, section 4).
 Two forms share the depth semantics of :func:`depth_thresholds`:
 
 - :func:`classify_voxels` for cameras that move between calls (the optimizer):

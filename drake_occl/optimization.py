@@ -110,7 +110,7 @@ def _connect_dask(address):
 
 def run_optimization(settings, progress=print):
     """Runs (or resumes) an optimization and writes its folder. Returns the pareto dict."""
-    scenario = load_scenario(settings.scenario, settings.voxel_size)
+    scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size)
     config = _resolved_config(settings, scenario)
     manual = manual_layouts(scenario, config["cameras"])  # read before the long part
     out = Path(settings.out)

@@ -38,7 +38,8 @@ def shared_evaluator(scenario_path, voxel_size, num_cameras) -> LayoutEvaluator:
     """
     key = (str(scenario_path), voxel_size, num_cameras)
     if key not in _EVALUATORS:
-        _EVALUATORS[key] = LayoutEvaluator(load_scenario(scenario_path, voxel_size), num_cameras)
+        _EVALUATORS[key] = LayoutEvaluator(
+            load_scenario(filename=scenario_path, voxel_size=voxel_size), num_cameras)
     return _EVALUATORS[key]
 
 
@@ -83,7 +84,7 @@ class CameraPlacementProblem(ElementwiseProblem):
 
     def __init__(self, scenario_path, num_cameras, voxel_size=None, objectives=None,
                  **kwargs):
-        scenario = load_scenario(scenario_path, voxel_size)
+        scenario = load_scenario(filename=scenario_path, voxel_size=voxel_size)
         if num_cameras < 1:
             raise InputError("--cameras", None, f"needs at least one camera, got {num_cameras}")
         names = [s.name for s in scenario.scenarios]

@@ -1,12 +1,14 @@
 """The scenario file: a work cell, its sensor model and the robot poses to cover.
 
-A scenario file is YAML loaded with Drake's ``yaml_load_typed`` into the
-dataclasses below, in the manner of Drake's ``examples/hardware_sim``: unknown keys
-are errors, omitted keys keep their defaults. See DESIGN section 5 for the format.
-:func:`load_scenario` also checks every value a user can get wrong and raises an
-:class:`~drake_occl.errors.InputError` naming the file and the field.
+A scenario is YAML loaded with Drake's ``yaml_load_typed`` into the dataclasses
+below, in layers as in Drake's ``examples/hardware_sim``: the ``defaults`` (a
+Scenario), then a file, then inline YAML ``data`` on top. Unknown keys are errors,
+omitted keys keep the value of the layer below. docs/design.md, section 5 gives
+the format. :func:`load_scenario` also checks every value a user can get wrong
+and raises an :class:`~drake_occl.errors.InputError` naming the file and the field.
 """
 
+import copy
 import dataclasses
 import typing
 from pathlib import Path
@@ -16,7 +18,7 @@ from pydrake.systems.sensors import CameraConfig
 
 from drake_occl.errors import InputError
 from drake_occl.model_packages import model_file_url
-from drake_occl.yaml_files import first_line, load_typed
+from drake_occl.yaml_files import first_line, load_typed, load_typed_data
 
 # A robot pose: model instance name -> joint positions (radians, metres), in the
 # order of the instance's positions in the plant. Instances left out keep theirs.
@@ -25,7 +27,11 @@ Pose = dict[str, list[float]]
 
 @dataclasses.dataclass
 class Workspace:
-    """The axis-aligned box to keep visible, and the edge of its cubic voxels."""
+    """The axis-aligned box to keep visible, and the edge of its cubic voxels.
+
+    ``min``, ``max``: opposite corners [x, y, z] in the world frame [m];
+    ``voxel_size``: the voxels' edge [m] (docs/design.md, section 4).
+    """
 
     min: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     max: list[float] = dataclasses.field(default_factory=lambda: [1.0, 1.0, 1.0])
@@ -56,6 +62,10 @@ class Placement:
     """The optimizer's search space: per camera ``[x, y, pitch, yaw]`` in these bounds.
 
     The height and the roll are the same for every camera and are not searched.
+    ``count``: cameras to place (``optimize --cameras`` overrides it); ``height``
+    [m] and ``roll_deg``: every camera's; ``x``, ``y`` [m], ``pitch_deg``,
+    ``yaw_deg``: [min, max] bounds of each camera's decision variables
+    (docs/design.md, section 3 for the angles).
     """
 
     count: int = 4
@@ -109,47 +119,76 @@ class OptimizerConfig:
 
 @dataclasses.dataclass
 class Scenario:
-    """Everything a scenario file holds (DESIGN section 5)."""
+    """Everything a scenario file holds (docs/design.md, section 5)."""
 
+    # The cell: robots, fixtures and their welds as Drake ModelDirectives. ``file:``
+    # takes package:// and file:// URLs and paths relative to the scenario file.
     directives: list[ModelDirective] = dataclasses.field(default_factory=list)
+    # The box to keep visible and the edge of its voxels [m].
     workspace: Workspace = dataclasses.field(default_factory=Workspace)
+    # Boxes that must stay covered (the optimizer's constraints).
     critical_regions: list[CriticalRegion] = dataclasses.field(default_factory=list)
+    # The sensor model every camera shares (size, field of view, depth range,
+    # renderer). Its X_PB is ignored: the layout or the optimizer sets the poses.
     camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
+    # [width, height] of the depth matrix detection works on: the rendered image
+    # is min-pooled to it (the paper's 116 x 87 for 640 x 480), each pooled pixel
+    # keeping the nearest surface of the block it spans (depth_camera.py).
     downsample: list[int] = dataclasses.field(default_factory=lambda: [116, 87])
+    # The optimizer's search space per camera.
     placement: Placement = dataclasses.field(default_factory=Placement)
+    # Robot poses by name, for scenarios, plans and ``inspect --pose``.
     named_poses: dict[str, Pose] = dataclasses.field(default_factory=dict)
+    # The sets of poses to cover, one objective each.
     scenarios: list[PoseScenario] = dataclasses.field(default_factory=list)
+    # NSGA-II's population, generation budget and seed.
     optimizer: OptimizerConfig = dataclasses.field(default_factory=OptimizerConfig)
 
-    # The file this scenario was loaded from, for error messages (not a YAML key).
+    # Where this scenario came from, for error messages (not a YAML key).
     source: typing.ClassVar[str] = "<scenario>"
 
 
-def load_scenario(path, voxel_size=None) -> Scenario:
-    """Loads and checks a scenario file; ``voxel_size`` overrides the file's.
+# Names inline data in error messages when no file is loaded.
+DATA_SOURCE = "<scenario data>"
 
-    Relative ``file:`` paths in the directives are resolved against the file's
-    folder. Raises InputError on any problem.
+
+def load_scenario(*, filename=None, data=None, defaults=None, voxel_size=None) -> Scenario:
+    """Loads and checks a scenario in layers: ``defaults``, ``filename``, ``data``.
+
+    ``defaults``: a Scenario to start from (``Scenario()`` if None; not modified).
+    ``filename``: a scenario file, loaded over the defaults; its relative
+    ``file:`` paths resolve against its folder. ``data``: YAML text loaded over
+    both; its relative paths resolve against the working directory.
+    ``voxel_size`` overrides the result's ``workspace.voxel_size``. Each layer
+    replaces the lists it names and merges the rest key by key. Raises
+    InputError on any problem, naming the file (or ``<scenario data>``).
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "no such scenario file")
-    scenario = load_typed(path, Scenario)
-    scenario.source = str(path)
+    scenario = copy.deepcopy(defaults) if defaults is not None else Scenario()
+    source = getattr(defaults, "source", DATA_SOURCE) if defaults is not None else DATA_SOURCE
+    if filename is not None:
+        path = Path(filename)
+        if not path.is_file():
+            raise InputError(path, None, "no such scenario file")
+        source = str(path)
+        scenario = load_typed(path, Scenario, defaults=scenario)
+        _resolve_model_files(scenario, path.parent, source)
+    if data is not None:
+        scenario = load_typed_data(data, Scenario, source, defaults=scenario)
+        _resolve_model_files(scenario, Path.cwd(), source)
+    scenario.source = source
     if voxel_size is not None:
         scenario.workspace.voxel_size = voxel_size
-    _resolve_model_files(scenario, path.parent)
     _check(scenario)
     return scenario
 
 
-def _resolve_model_files(scenario, folder):
+def _resolve_model_files(scenario, folder, source):
     """Turns relative ``file:`` paths into ``file://`` URLs and checks they exist."""
     for i, directive in enumerate(scenario.directives):
         for kind in ("add_model", "add_directives"):
             item = getattr(directive, kind)
             if item is not None:
-                item.file = model_file_url(item.file, folder, scenario.source,
+                item.file = model_file_url(item.file, folder, source,
                                            f"directives[{i}].{kind}.file")
 
 

@@ -1,4 +1,4 @@
-"""The voxelized work space (DESIGN section 4).
+"""The voxelized work space (docs/design.md, section 4).
 
 Voxels are cubes of edge ``size`` whose centres sit at ``min + (i + 0.5) * size``
 on each axis, ``ceil(extent / size)`` of them per axis. A voxel sticking out of

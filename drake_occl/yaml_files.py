@@ -8,9 +8,11 @@ from pydrake.common.yaml import yaml_load_typed
 from drake_occl.errors import InputError
 
 
-def load_typed(path, schema):
+def load_typed(path, schema, defaults=None):
     """Loads the YAML file ``path`` into the dataclass ``schema`` (Drake's loader).
 
+    ``defaults``: an instance of ``schema`` the file's keys are loaded over
+    (Drake merges dataclasses and mappings key by key and replaces lists).
     Unknown keys and mistyped values raise InputError with the file and the
     top-level field that failed.
     """
@@ -21,10 +23,15 @@ def load_typed(path, schema):
         text = path.read_text()
     except UnicodeDecodeError:
         raise InputError(path, None, "is not a UTF-8 text file") from None
+    return load_typed_data(text, schema, path, defaults)
+
+
+def load_typed_data(text, schema, source, defaults=None):
+    """Loads the YAML text ``text`` like :func:`load_typed`; ``source`` names it in errors."""
     try:
-        return yaml_load_typed(schema=schema, data=text)
+        return yaml_load_typed(schema=schema, data=text, defaults=defaults)
     except Exception as error:  # Drake raises RuntimeError, ValueError, TypeError.
-        raise InputError(path, _failing_top_level_key(text, schema), first_line(error)) from None
+        raise InputError(source, _failing_top_level_key(text, schema), first_line(error)) from None
 
 
 def first_line(error):

@@ -1,9 +1,20 @@
-"""Shared helpers: small cells written as inline YAML, the way users write them."""
+"""Shared test cells, written as inline YAML the way users write them.
+
+``ONE_ARM_CELL`` is the small cell most tests use: one industrial arm welded at
+(1, 1), a 2.5 x 2 x 1.6 m work space of 8 cm voxels, a critical region ``east``,
+the arm ``ready`` facing west (-x) and a ``reach`` pose. Tests change it by
+top-level key with the ``cell_yaml`` fixture, or load YAML over it in layers
+with ``load_scenario(data=..., defaults=...)``.
+"""
 
 import textwrap
+from pathlib import Path
 
 import pytest
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.systems.sensors import CameraConfig
 
+from drake_occl.depth_camera import DepthCameraModel
 from drake_occl.scenario import load_scenario
 
 D435 = """\
@@ -16,6 +27,45 @@ camera:
   renderer_class: !RenderEngineVtkParams {}
 """
 DOWNSAMPLE = "downsample: [116, 87]\n"
+
+# Top-level key -> its YAML text.
+ONE_ARM_CELL = {
+    "directives": """
+  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
+  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.0, 1.0, 0]}}""",
+    "workspace": "{min: [0, 0, 0], max: [2.5, 2.0, 1.6], voxel_size: 0.08}",
+    "critical_regions": "[{name: east, min: [1.8, 0.6, 0.8], max: [2.5, 1.4, 1.6]}]",
+    "named_poses": """
+  ready: {arm: [3.1, 0, 0, 0, 1.57, 0]}
+  reach: {arm: [0.4, 0.6, 0.2, 0, 0.5, 0]}""",
+    "scenarios": "[{name: ready, poses: [ready]}]",
+}
+
+# The one-arm cell for placement: a bin, a small camera, two scenarios (one of
+# random poses) and a short optimizer run.
+OPTIMIZATION_CELL = {
+    **ONE_ARM_CELL,
+    "directives": ONE_ARM_CELL["directives"] + """
+  - add_model: {name: bin, file: package://drake_occl_models/bin.sdf}
+  - add_weld: {parent: world, child: bin::base, X_PC: {translation: [0.3, 1.6, 0]}}""",
+    "workspace": "{min: [0, 0, 0], max: [2.0, 2.0, 1.4], voxel_size: 0.1}",
+    "critical_regions": "[{name: corner, min: [1.3, 0.2, 0.0], max: [1.7, 0.5, 0.5], "
+                        "min_covered: 0.8}]",
+    "camera": """
+  width: 160
+  height: 120
+  focal: !FovDegrees {x: 80, y: 58}
+  z_near: 0.1
+  z_far: 5.0
+  renderer_class: !RenderEngineVtkParams {}""",
+    "downsample": "[80, 60]",
+    "placement": "{count: 2, height: 1.8, x: [0, 2], y: [0, 2], pitch_deg: [10, 80]}",
+    "named_poses": "\n  ready: {arm: [0, 0, 0, 0, 1.5, 0]}",
+    "scenarios": """
+  - {name: ready, poses: [ready]}
+  - {name: moving, random: {count: 2, moving: one, seed: 1}}""",
+    "optimizer": "{population: 8, generations: 3, seed: 7}",
+}
 
 BOX_SDF = """\
 <?xml version="1.0"?>
@@ -30,9 +80,35 @@ BOX_SDF = """\
 """
 
 
+def _yaml_of(base, blocks):
+    """The YAML text of ``base`` with ``blocks`` replacing or adding top-level keys
+    (a value of None drops the key)."""
+    merged = {**base, **blocks}
+    return "".join(f"{key}: {value}\n" for key, value in merged.items() if value is not None)
+
+
+@pytest.fixture
+def cell_yaml():
+    """cell_yaml(**blocks) -> the one-arm cell's YAML with top-level keys replaced."""
+    return lambda **blocks: _yaml_of(ONE_ARM_CELL, blocks)
+
+
+@pytest.fixture
+def optimization_cell_yaml():
+    """optimization_cell_yaml(**blocks) -> OPTIMIZATION_CELL's YAML, keys replaced."""
+    return lambda **blocks: _yaml_of(OPTIMIZATION_CELL, blocks)
+
+
+@pytest.fixture(scope="session")
+def d435_defaults():
+    """The layer under every test cell: the D435 camera min-pooled to 116x87."""
+    return load_scenario(data=D435 + DOWNSAMPLE)
+
+
 @pytest.fixture
 def write_cell(tmp_path):
-    """write_cell(yaml, name=...) -> path of a scenario file in a fresh folder.
+    """write_cell(yaml, name=...) -> path of a scenario file in a fresh folder, for
+    the command line.
 
     The D435 camera and its 116x87 downsampling are added unless the text has
     ``camera:`` or ``downsample:`` blocks.
@@ -50,15 +126,29 @@ def write_cell(tmp_path):
 
 
 @pytest.fixture
-def load_cell(write_cell):
-    """load_cell(yaml) -> a loaded Scenario."""
-    return lambda text, **kw: load_scenario(write_cell(text), **kw)
+def load_cell(d435_defaults):
+    """load_cell(yaml, **load_scenario options) -> a Scenario loaded from the text
+    over the D435 defaults, without a file."""
+    return lambda text, **kw: load_scenario(data=textwrap.dedent(text), defaults=d435_defaults,
+                                            **kw)
 
 
 @pytest.fixture
 def box_model(tmp_path):
-    """box_model(size) -> file name (relative to the cell folder) of a box SDF."""
+    """box_model(size) -> file:// URL of a new box SDF of that size [m]."""
     def write(size, name="box.sdf"):
-        (tmp_path / name).write_text(BOX_SDF.format(sx=size[0], sy=size[1], sz=size[2]))
-        return name
+        path = Path(tmp_path) / name
+        path.write_text(BOX_SDF.format(sx=size[0], sy=size[1], sz=size[2]))
+        return path.as_uri()
     return write
+
+
+@pytest.fixture(scope="session")
+def d435_model():
+    """d435_model(downsample) -> the DepthCameraModel of the D435 pooled to that size."""
+    def model(downsample=(116, 87)):
+        config = yaml_load_typed(schema=CameraConfig, data="""
+            {width: 640, height: 480, focal: !FovDegrees {x: 80, y: 58}, z_near: 0.1,
+             z_far: 5.0}""")
+        return DepthCameraModel.from_camera_config(config, downsample)
+    return model

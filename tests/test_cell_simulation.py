@@ -19,9 +19,10 @@ MANUAL_6 = ROOT / "scenarios" / "layouts" / "manual_6.yaml"
 PLANS = ROOT / "scenarios" / "plans"
 
 
-def simulate(plan_path, scenario=CELL, layout=MANUAL_6, **kwargs):
-    simulation = CellSimulation(load_scenario(scenario), load_layout(layout),
-                                load_plan(plan_path), plan_path, **kwargs)
+def simulate(plan_path, scenario=CELL, layout=MANUAL_6, plan=None, **kwargs):
+    """Runs the plan file (or ``plan``, loaded from it and changed) in the cell file."""
+    simulation = CellSimulation(load_scenario(filename=scenario), load_layout(layout),
+                                plan or load_plan(plan_path), plan_path, **kwargs)
     return simulation, simulation.run()
 
 
@@ -31,37 +32,24 @@ def test_all_clear_plan_is_clear():
     assert all(d.swept_m3 > 0.05 for d in decisions)
 
 
-def test_the_person_hides_exactly_one_motion(tmp_path):
+def test_the_person_hides_exactly_one_motion():
     _, decisions = simulate(PLANS / "person_hides_path.yaml")
     assert [(d.robot, d.motion, d.decision) for d in decisions] == [
         ("arm_a", "swing_left", "clear"), ("arm_b", "to_table", "warn")]
     assert decisions[1].occluded_m3 > 0.001
     # The same plan without the person: the motion is clear, so it was the person.
-    text = (PLANS / "person_hides_path.yaml").read_text()
-    alone = tmp_path / "alone.yaml"
-    alone.write_text(text[:text.index("intruders:")])
-    _, decisions = simulate(alone)
+    alone = load_plan(PLANS / "person_hides_path.yaml")
+    alone.intruders = []
+    _, decisions = simulate(PLANS / "person_hides_path.yaml", plan=alone)
     assert [d.decision for d in decisions] == ["clear", "clear"]
 
 
-SMALL = """
-directives:
-  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
-  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.0, 1.0, 0]}}
-workspace: {min: [0, 0, 0], max: [2.5, 2.0, 1.6], voxel_size: 0.08}
-critical_regions: [{name: east, min: [1.8, 0.6, 0.8], max: [2.5, 1.4, 1.6]}]
-named_poses:
-  ready: {arm: [3.1, 0, 0, 0, 1.57, 0]}
-scenarios: [{name: ready, poses: [ready]}]
-"""
-
-
 @pytest.fixture
-def small(write_cell, tmp_path):
-    """A one-arm cell whose only camera looks straight down on the west end (at the
-    arm's height it sees x < 0.9 m), the arm ready facing west, and a plan that
+def small(write_cell, cell_yaml, tmp_path):
+    """The one-arm cell with one camera that looks straight down on the west end (at
+    the arm's height it sees x < 0.9 m), the arm ready facing west, and a plan that
     turns it east and back."""
-    cell = write_cell(SMALL)
+    cell = write_cell(cell_yaml())
     layout = tmp_path / "west.yaml"
     layout.write_text("cameras: [{name: west, position: [0.2, 1.0, 2.0], yaw_deg: 0, "
                       "pitch_deg: 90}]\n")
@@ -121,7 +109,7 @@ def test_detector_in_the_simulation_gives_the_labels_of_detect(small, tmp_path):
     still = tmp_path / "still.yaml"
     still.write_text("duration: 0.3\nrobots:\n  arm: {start: ready}\n")
     simulation, _ = simulate(still, cell, layout, keep_frames=True)
-    evaluator = LayoutEvaluator(load_scenario(cell), 1)
+    evaluator = LayoutEvaluator(load_scenario(filename=cell), 1)
     expected = evaluator.labels(
         evaluator.classifier([camera_transform(c) for c in load_layout(layout).cameras]),
         evaluator.poses["ready"][0].q)

@@ -61,44 +61,35 @@ def test_more_cameras_never_cover_less(manual_results):
     assert six["uncovered_pct"] < manual_results[4]["scenarios"][0]["uncovered_pct"]
 
 
-def test_detect_prints_a_table(capsys, load_cell, tmp_path):
+def test_detect_prints_a_table(capsys, write_cell, tmp_path):
     layout = tmp_path / "layout.yaml"
     layout.write_text("cameras: [{name: c, position: [0, 0, 1], yaw_deg: 45, pitch_deg: 20}]\n")
-    cell = load_cell("""
+    cell = write_cell("""
         workspace: {min: [0, 0, 0], max: [1, 1, 1], voxel_size: 0.1}
         scenarios: [{name: empty, poses: [{}]}]
         """)
-    assert main(["detect", cell.source, "--layout", str(layout), "--voxel-size", "0.2"]) == 0
+    assert main(["detect", str(cell), "--layout", str(layout), "--voxel-size", "0.2"]) == 0
     out = capsys.readouterr().out
     assert "scenario empty (worst of 1 poses)" in out and "voxels of 0.2 m" in out
-    assert detect_json(capsys, cell.source, "--layout", layout)["workspace"]["voxel_size"] == 0.1
+    assert detect_json(capsys, cell, "--layout", layout)["workspace"]["voxel_size"] == 0.1
 
 
-ARM_CELL = """
-directives:
-  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
-  - add_weld: {parent: world, child: arm::base}
-workspace: {min: [-1, -1, 0], max: [1, 1, 1.5], voxel_size: 0.1}
-critical_regions: [{name: r, min: [0, 0, 0], max: [0.5, 0.5, 0.5]}]
-scenarios: [{name: s, poses: [{arm: [0, 0, 0, 0, 0, 0]}]}]
-"""
-
-
-@pytest.mark.parametrize("edit, words", [
-    (lambda t: t, None),  # the cell itself is fine
-    (lambda t: t + "colour: red\n", "colour"),
-    (lambda t: t.replace("voxel_size: 0.1", "voxel_size: tiny"), "workspace"),
-    (lambda t: t.replace("voxel_size: 0.1", "voxel_size: 0"), "workspace.voxel_size"),
-    (lambda t: t.replace("[0, 0, 0, 0, 0, 0]", "[0, 0, 0, 0, 9, 0]"),
+@pytest.mark.parametrize("blocks, words", [
+    ({}, None),  # the cell itself is fine
+    ({"colour": "red"}, "colour"),
+    ({"workspace": "{voxel_size: tiny}"}, "workspace"),
+    ({"workspace": "{min: [0, 0, 0], max: [2, 2, 2], voxel_size: 0}"}, "workspace.voxel_size"),
+    ({"scenarios": "[{name: s, poses: [{arm: [0, 0, 0, 0, 9, 0]}]}]"},
      "scenarios[0].poses[0].arm[4]: joint position 9 is outside the limits"),
-    (lambda t: t.replace("{arm:", "{robot:"), "unknown model instance 'robot'"),
-    (lambda t: t.replace("max: [0.5, 0.5, 0.5]", "max: [0.5, 0.5, 2.5]"),
+    ({"scenarios": "[{name: s, poses: [{robot: [0, 0, 0, 0, 0, 0]}]}]"},
+     "unknown model instance 'robot'"),
+    ({"critical_regions": "[{name: r, min: [0, 0, 0], max: [0.5, 0.5, 2.5]}]"},
      "critical_regions[0]: region 'r' lies outside the work space"),
 ])
-def test_bad_input_exits_2_with_one_line(capsys, write_cell, tmp_path, edit, words):
+def test_bad_input_exits_2_with_one_line(capsys, write_cell, cell_yaml, tmp_path, blocks, words):
     layout = tmp_path / "layout.yaml"
-    layout.write_text("cameras: [{name: c, position: [0, 0, 2], pitch_deg: 90}]\n")
-    path = write_cell(edit(ARM_CELL))
+    layout.write_text("cameras: [{name: c, position: [1, 1, 2], pitch_deg: 90}]\n")
+    path = write_cell(cell_yaml(**blocks))
     status = main(["detect", str(path), "--layout", str(layout)])
     err = capsys.readouterr().err
     if words is None:

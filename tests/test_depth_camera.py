@@ -1,17 +1,7 @@
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
-from pydrake.systems.sensors import CameraConfig
-
-from drake_occl.depth_camera import DepthCameraModel
 
 
-def d435_model(downsample=(116, 87)):
-    config = yaml_load_typed(schema=CameraConfig, data="""
-        {width: 640, height: 480, focal: !FovDegrees {x: 80, y: 58}, z_near: 0.1, z_far: 5.0}""")
-    return DepthCameraModel.from_camera_config(config, downsample)
-
-
-def test_field_of_view_is_kept_at_low_resolution():
+def test_field_of_view_is_kept_at_low_resolution(d435_model):
     model = d435_model()
     assert model.fx != model.fy
     # The image edges sit at +-40 and +-29 degrees from the optical axis.
@@ -21,7 +11,7 @@ def test_field_of_view_is_kept_at_low_resolution():
     assert (model.z_near, model.z_far) == (0.1, 5.0)
 
 
-def test_min_pool_keeps_the_nearest_surface_of_every_block():
+def test_min_pool_keeps_the_nearest_surface_of_every_block(d435_model):
     model = d435_model()
     rng = np.random.default_rng(3)
     depth = rng.uniform(0.5, 4.0, size=(480, 640)).astype(np.float32)
@@ -40,7 +30,7 @@ def test_min_pool_keeps_the_nearest_surface_of_every_block():
         assert pooled[v, u] == block.min()
 
 
-def test_min_pool_reports_missing_measurements():
+def test_min_pool_reports_missing_measurements(d435_model):
     model = d435_model()
     depth = np.full((480, 640), 2.0, np.float32)
     depth[100, 200] = np.nan

@@ -12,8 +12,6 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from tests.test_cell_simulation import SMALL
-
 CHROMIUM = shutil.which("chromium")
 # .ci/run installs Debian's chromium; elsewhere the browser tests say what is missing.
 pytestmark = pytest.mark.skipif(
@@ -56,9 +54,9 @@ def drake_occl(*args):
 
 
 @pytest.fixture
-def cell(write_cell, tmp_path):
+def cell(write_cell, cell_yaml, tmp_path):
     (tmp_path / "layout.yaml").write_text(LAYOUT)
-    return write_cell(SMALL), tmp_path / "layout.yaml"
+    return write_cell(cell_yaml()), tmp_path / "layout.yaml"
 
 
 def test_inspect_saves_a_static_page_with_voxels_and_frusta(cell, tmp_path):

@@ -8,17 +8,6 @@ from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import CameraPose, Layout, camera_transform
 from drake_occl.occlusion_kernel import OUT_OF_SIGHT
 
-CELL = """
-directives:
-  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
-  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.0, 1.0, 0]}}
-workspace: {min: [0, 0, 0], max: [2.0, 2.0, 1.6], voxel_size: 0.05}
-critical_regions: [{name: front, min: [1.2, 0.8, 0], max: [1.8, 1.2, 0.5]}]
-named_poses:
-  reach: {arm: [0.4, 0.6, 0.2, 0, 0.5, 0]}
-scenarios: [{name: s, poses: [reach]}]
-"""
-
 LAYOUT = Layout([
     CameraPose("north", [1.0, 2.3, 2.0], -90, 40, 0),
     CameraPose("west", [-0.3, 0.5, 2.0], 20, 35, 0),
@@ -26,8 +15,8 @@ LAYOUT = Layout([
 
 
 @pytest.fixture
-def scenario(load_cell):
-    return load_cell(CELL)
+def scenario(load_cell, cell_yaml):
+    return load_cell(cell_yaml(scenarios="[{name: s, poses: [reach]}]"))
 
 
 def test_detector_in_a_simulated_cell_matches_the_kernel(scenario):
@@ -49,7 +38,7 @@ def test_detector_in_a_simulated_cell_matches_the_kernel(scenario):
     stats = CoverageCalculator(evaluator.grid, scenario.critical_regions).stats(expected)
     np.testing.assert_allclose(
         detector.statistics_output_port().Eval(detector_context), stats.as_vector())
-    assert detector.region_names == ["front"]
+    assert detector.region_names == ["east"]
 
 
 def test_labels_are_cached_until_a_depth_image_changes(scenario):

@@ -182,11 +182,10 @@ def test_a_second_camera_sees_behind_the_box(load_cell, box_model):
 
 
 class TestDepthSemantics:
-    """DESIGN section 4, one rule at a time, on a camera looking along +x."""
+    """docs/design.md, section 4, one rule at a time, on a camera looking along +x."""
 
     @pytest.fixture
-    def setup(self):
-        from tests.test_depth_camera import d435_model
+    def setup(self, d435_model):
         model = d435_model()
         # One column of voxels straight ahead, at x = 0.05 .. 5.95.
         grid = VoxelGrid([0.0, -0.05, -0.05], [6.0, 0.05, 0.05], 0.1)
@@ -233,8 +232,7 @@ class TestDepthSemantics:
 class TestEventDrivenUpdates:
     """update() revisits only what changed and must equal a full classification."""
 
-    def test_random_frames(self):
-        from tests.test_depth_camera import d435_model
+    def test_random_frames(self, d435_model):
         model = d435_model()
         grid = VoxelGrid([0, 0, 0], [3.0, 2.5, 2.0], 0.05)
         X_WCs = [camera_pose_in_world([-0.3, -0.3, 2.2], np.radians(40), np.radians(35)),
@@ -255,18 +253,13 @@ class TestEventDrivenUpdates:
             np.testing.assert_array_equal(labels, classifier.classify(depths))
             assert not labels.flags.writeable
 
-    def test_robot_motion_frames(self, load_cell):
-        scenario = load_cell("""
-            directives:
-              - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
-              - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.0, 1.0, 0]}}
-            workspace: {min: [0, 0, 0], max: [2.0, 2.0, 1.6], voxel_size: 0.04}
-            scenarios:
-              - name: path
-                poses: [{arm: [0, 0, 0, 0, 0, 0]}, {arm: [0.1, 0, 0, 0, 0, 0]},
-                        {arm: [0.3, 0.2, 0, 0, 0.5, 0]}, {arm: [1.2, 0.5, 0.3, 0, 1.0, 0]},
-                        {arm: [1.2, 0.5, 0.3, 0, 1.0, 0]}, {arm: [0, 0, 0, 0, 0, 0]}]
-            """)
+    def test_robot_motion_frames(self, load_cell, cell_yaml):
+        scenario = load_cell(cell_yaml(scenarios="""
+          - name: path
+            poses: [{arm: [0, 0, 0, 0, 0, 0]}, {arm: [0.1, 0, 0, 0, 0, 0]},
+                    {arm: [0.3, 0.2, 0, 0, 0.5, 0]}, {arm: [1.2, 0.5, 0.3, 0, 1.0, 0]},
+                    {arm: [1.2, 0.5, 0.3, 0, 1.0, 0]}, {arm: [0, 0, 0, 0, 0, 0]}]"""),
+                             voxel_size=0.04)
         evaluator = LayoutEvaluator(scenario, 2)
         X_WCs = [camera_pose_in_world([0, 0, 2.2], np.radians(45), np.radians(40)),
                  camera_pose_in_world([2, 2, 2.2], np.radians(-135), np.radians(40))]

@@ -1,4 +1,4 @@
-"""The placement optimization on a small cell built here, and a short run on the default one."""
+"""The placement optimization on the small optimization cell, and a short run on the default one."""
 
 import json
 from pathlib import Path
@@ -9,35 +9,10 @@ import pytest
 from drake_occl.cli import main
 from drake_occl.optimization import OptimizationSettings, run_optimization
 
-SMALL_CELL = """
-directives:
-  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
-  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.0, 1.0, 0]}}
-  - add_model: {name: bin, file: package://drake_occl_models/bin.sdf}
-  - add_weld: {parent: world, child: bin::base, X_PC: {translation: [0.3, 1.6, 0]}}
-workspace: {min: [0, 0, 0], max: [2.0, 2.0, 1.4], voxel_size: 0.1}
-critical_regions: [{name: corner, min: [1.3, 0.2, 0.0], max: [1.7, 0.5, 0.5], min_covered: 0.8}]
-camera:
-  width: 160
-  height: 120
-  focal: !FovDegrees {x: 80, y: 58}
-  z_near: 0.1
-  z_far: 5.0
-  renderer_class: !RenderEngineVtkParams {}
-downsample: [80, 60]
-placement: {count: 2, height: 1.8, x: [0, 2], y: [0, 2], pitch_deg: [10, 80]}
-named_poses:
-  ready: {arm: [0, 0, 0, 0, 1.5, 0]}
-scenarios:
-  - {name: ready, poses: [ready]}
-  - {name: moving, random: {count: 2, moving: one, seed: 1}}
-optimizer: {population: 8, generations: 3, seed: 7}
-"""
-
 
 @pytest.fixture
-def small_cell(write_cell):
-    return write_cell(SMALL_CELL)
+def small_cell(write_cell, optimization_cell_yaml):
+    return write_cell(optimization_cell_yaml())
 
 
 def optimize(cell, out, **kwargs):
@@ -142,15 +117,17 @@ def test_short_run_on_the_default_cell_beats_manual_4(tmp_path):
         assert chosen["uncovered_pct"][name] < manual["uncovered_pct"][name], name
 
 
-@pytest.mark.parametrize("edit, args, words", [
-    (lambda t: t.replace("x: [0, 2]", "x: [2, 0]"), [], "placement.x: expected bounds"),
-    (lambda t: t, ["--cameras", "0"], "--cameras: must be at least 1"),
-    (lambda t: t, ["--population", "0"], "--population: must be at least 2"),
-    (lambda t: t, ["--single", "nowhere"], "--single: unknown scenario 'nowhere'"),
-    (lambda t: t, ["--dask", "tcp://127.0.0.1:9"], "--dask: cannot reach the Dask scheduler"),
+@pytest.mark.parametrize("blocks, args, words", [
+    ({"placement": "{count: 2, height: 1.8, x: [2, 0], y: [0, 2]}"}, [],
+     "placement.x: expected bounds"),
+    ({}, ["--cameras", "0"], "--cameras: must be at least 1"),
+    ({}, ["--population", "0"], "--population: must be at least 2"),
+    ({}, ["--single", "nowhere"], "--single: unknown scenario 'nowhere'"),
+    ({}, ["--dask", "tcp://127.0.0.1:9"], "--dask: cannot reach the Dask scheduler"),
 ])
-def test_bad_input_exits_2(write_cell, tmp_path, capsys, edit, args, words):
-    cell = write_cell(edit(SMALL_CELL))
+def test_bad_input_exits_2(write_cell, optimization_cell_yaml, tmp_path, capsys, blocks, args,
+                           words):
+    cell = write_cell(optimization_cell_yaml(**blocks))
     assert main(["optimize", str(cell), "--out", str(tmp_path / "o"), *args]) == 2
     err = capsys.readouterr().err
     assert words in err and err.count("\n") == 1
@@ -171,11 +148,11 @@ def test_a_folder_with_another_run_is_refused(small_cell, tmp_path, serial_run, 
     assert "other settings (['seed'])" in capsys.readouterr().err
 
 
-def test_more_than_three_objectives_warn(write_cell):
+def test_more_than_three_objectives_warn(write_cell, optimization_cell_yaml):
     from drake_occl.placement import CameraPlacementProblem
-    cell = write_cell(SMALL_CELL.replace(
-        "scenarios:\n", "scenarios:\n" + "".join(
-            f"  - {{name: extra_{k}, poses: [ready]}}\n" for k in range(2))))
+    names = ["ready", "moving_a", "moving_b", "moving_c"]
+    cell = write_cell(optimization_cell_yaml(
+        scenarios=f"[{', '.join(f'{{name: {n}, poses: [ready]}}' for n in names)}]"))
     with pytest.warns(UserWarning, match="4 objectives"):
         problem = CameraPlacementProblem(cell, 2)
     assert problem.n_obj == 4 and problem.n_ieq_constr == 4

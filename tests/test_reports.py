@@ -5,7 +5,6 @@ import json
 import pytest
 
 from drake_occl.cli import main
-from tests.test_optimization import SMALL_CELL
 
 LAYOUTS = {
     "good": "cameras:\n"
@@ -16,8 +15,8 @@ LAYOUTS = {
 
 
 @pytest.fixture
-def files(write_cell, tmp_path):
-    cell = write_cell(SMALL_CELL)
+def files(write_cell, optimization_cell_yaml, tmp_path):
+    cell = write_cell(optimization_cell_yaml())
     layouts = []
     for name, text in LAYOUTS.items():
         (tmp_path / f"{name}.yaml").write_text(text)
@@ -76,14 +75,14 @@ def test_bad_input(files, capsys):
     assert status == 2 and "--random-poses: must be 0 or more" in err
 
 
-def test_a_cell_without_robots_needs_no_random_poses(load_cell, tmp_path, capsys):
-    cell = load_cell("""
+def test_a_cell_without_robots_needs_no_random_poses(write_cell, tmp_path, capsys):
+    cell = str(write_cell("""
         workspace: {min: [0, 0, 0], max: [1, 1, 1], voxel_size: 0.1}
         scenarios: [{name: empty, poses: [{}]}]
-        """)
+        """))
     layout = tmp_path / "layout.yaml"
     layout.write_text(LAYOUTS["one"])
-    status, _, err = run(capsys, cell.source, "--layout", str(layout))
+    status, _, err = run(capsys, cell, "--layout", str(layout))
     assert status == 2 and "pass --random-poses 0" in err
-    status, out, _ = run(capsys, cell.source, "--layout", str(layout), "--random-poses", "0")
+    status, out, _ = run(capsys, cell, "--layout", str(layout), "--random-poses", "0")
     assert status == 0 and "empty %" in out

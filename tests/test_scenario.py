@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import pytest
 
 from drake_occl.errors import InputError
@@ -5,33 +7,63 @@ from drake_occl.model_packages import models_dir
 from drake_occl.scenario import load_scenario
 
 ARM = "package://drake_occl_models/industrial_arm.sdf"
+DEFAULT_CELL = Path(__file__).parents[1] / "scenarios" / "three_arm_cell.yaml"
 
 
 def test_default_cell_loads():
-    from pathlib import Path
-    scenario = load_scenario(Path(__file__).parents[1] / "scenarios" / "three_arm_cell.yaml")
+    scenario = load_scenario(filename=DEFAULT_CELL)
     assert [s.name for s in scenario.scenarios] == ["ready", "one_moves", "all_move"]
     assert scenario.camera.focal.x == 80 and scenario.camera.focal.y == 58
     assert scenario.downsample == [116, 87] and scenario.placement.height == 2.28
     assert scenario.critical_regions
 
 
-def test_model_files_by_package_absolute_and_relative_path(load_cell, box_model):
-    box = box_model([0.1, 0.1, 0.1])
+def test_model_files_by_package_absolute_and_relative_path(write_cell, box_model):
+    box = Path(box_model([0.1, 0.1, 0.1])[len("file://"):])
     absolute = (models_dir() / "table.sdf").as_uri()
-    scenario = load_cell(f"""
+    path = write_cell(f"""
         directives:
           - add_model: {{name: a, file: {ARM}}}
           - add_model: {{name: t, file: "{absolute}"}}
-          - add_model: {{name: b, file: {box}}}
+          - add_model: {{name: b, file: {box.name}}}
         """)
-    files = [d.add_model.file for d in scenario.directives]
-    assert files[0] == ARM and files[1] == absolute
-    assert files[2].startswith("file:///") and files[2].endswith("/box.sdf")
+    assert path.parent == box.parent
+    files = [d.add_model.file for d in load_scenario(filename=path).directives]
+    assert files == [ARM, absolute, box.as_uri()]
 
 
 def test_voxel_size_override(load_cell):
     assert load_cell("workspace: {voxel_size: 0.1}\n", voxel_size=0.02).workspace.voxel_size == 0.02
+
+
+def test_layers_data_over_a_file_over_defaults(load_cell, cell_yaml):
+    base = load_cell(cell_yaml())
+    layered = load_scenario(filename=DEFAULT_CELL, defaults=base, data="""
+        workspace: {voxel_size: 0.2}
+        named_poses: {stretched: {arm_a: [0, 0, 0, 0, 0, 0]}}
+        scenarios: [{name: ready, poses: [stretched]}]
+        """)
+    default = load_scenario(filename=DEFAULT_CELL)
+    # Dataclasses merge key by key: the file's work-space box, the data's voxel size.
+    assert layered.workspace.min == default.workspace.min
+    assert layered.workspace.max == default.workspace.max
+    assert layered.workspace.voxel_size == 0.2
+    # Mappings merge: the defaults' poses, the file's and the data's.
+    assert set(layered.named_poses) == {"reach"} | set(default.named_poses) | {"stretched"}
+    # Lists are replaced by the last layer that names them.
+    assert [s.name for s in layered.scenarios] == ["ready"]
+    def models(scenario):
+        return [d.add_model.file for d in scenario.directives if d.add_model]
+    assert models(layered) == models(default) and len(models(base)) == 1
+    assert layered.source == str(DEFAULT_CELL)
+    # The defaults are left as they were.
+    assert base.workspace.voxel_size == 0.08 and "stretched" not in base.named_poses
+
+
+def test_errors_in_data_name_the_data_and_the_field():
+    with pytest.raises(InputError) as error:
+        load_scenario(data="workspace: {voxel_size: -1}\n")
+    assert str(error.value).startswith("<scenario data>: workspace.voxel_size: must be positive")
 
 
 @pytest.mark.parametrize("text, field, words", [
@@ -55,7 +87,7 @@ def test_voxel_size_override(load_cell):
 def test_bad_values_name_file_and_field(write_cell, text, field, words):
     path = write_cell(text)
     with pytest.raises(InputError) as error:
-        load_scenario(path)
+        load_scenario(filename=path)
     message = str(error.value)
     assert str(path) in message and words in message
     if field is not None:
@@ -66,4 +98,4 @@ def test_bad_values_name_file_and_field(write_cell, text, field, words):
 
 def test_missing_file(tmp_path):
     with pytest.raises(InputError, match="no such scenario file"):
-        load_scenario(tmp_path / "nope.yaml")
+        load_scenario(filename=tmp_path / "nope.yaml")

@@ -135,7 +135,8 @@ def main(argv=None):
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
 
-    scenario = load_scenario(ROOT / "scenarios" / "three_arm_cell.yaml", args.voxel_size)
+    scenario = load_scenario(filename=ROOT / "scenarios" / "three_arm_cell.yaml",
+                             voxel_size=args.voxel_size)
     layout = load_layout(ROOT / "scenarios" / "layouts" / "manual_6.yaml")
     X_WCs = [camera_transform(c) for c in layout.cameras]
     evaluator = LayoutEvaluator(scenario, len(X_WCs))

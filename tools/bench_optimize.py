@@ -71,7 +71,7 @@ def main(argv=None):
         figures[f"candidate_ms_{label}"] = 1e3 * statistics.median([r + c for r, c in runs])
         figures[f"render_ms_{label}"] = 1e3 * statistics.median([r for r, _ in runs])
         figures[f"classify_ms_{label}"] = 1e3 * statistics.median([c for _, c in runs])
-    low = load_scenario(SCENARIO, 0.05)
+    low = load_scenario(filename=SCENARIO, voxel_size=0.05)
     low.camera.width, low.camera.height = low.downsample
     evaluator = LayoutEvaluator(low, len(X_WCs))
     candidate_times(evaluator, X_WCs)

@@ -53,7 +53,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     figures = {}
 
-    scenario, layout, plan = load_scenario(SCENARIO), load_layout(LAYOUT), load_plan(PLAN)
+    scenario, layout, plan = load_scenario(filename=SCENARIO), load_layout(LAYOUT), load_plan(PLAN)
     runs = []
     for _ in range(args.repeats):
         simulation = CellSimulation(scenario, layout, plan, PLAN)

@@ -26,7 +26,7 @@ def main():
     parser.add_argument("--out", default=str(ROOT / "docs" / "three_arm_cell.png"))
     parser.add_argument("--layout", default=str(ROOT / "scenarios/layouts/manual_4.yaml"))
     args = parser.parse_args()
-    scenario = load_scenario(ROOT / "scenarios" / "three_arm_cell.yaml")
+    scenario = load_scenario(filename=ROOT / "scenarios" / "three_arm_cell.yaml")
     layout = load_layout(args.layout)
     evaluator = LayoutEvaluator(scenario, len(layout.cameras))
     pose = evaluator.poses["ready"][0]
