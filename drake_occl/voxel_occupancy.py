@@ -3,13 +3,26 @@
 Used for swept volumes (the voxels within a margin of a robot anywhere along a
 motion) and for the space solid geometry fills at an instant. Distances are
 computed exactly from each collision shape's own frame for boxes, cylinders,
-spheres and capsules; an ellipsoid counts as the box around it and a mesh as the
-box around its convex hull (larger, so on the safe side). A half space fills no
-voxel of a bounded work space's interest and is left out.
+spheres and capsules; an ellipsoid counts as the box around it. A mesh or convex
+shape counts as its convex hull in its true pose, the way Drake collides it: a
+voxel centre is inside when it is behind every face plane of the hull, and within
+a margin when no face plane is farther than the margin (exact on faces, slightly
+generous at edges and corners, so on the safe side). A half space fills no voxel
+of a bounded work space's interest and is left out.
 """
 
 import numpy as np
-from pydrake.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Role, Sphere
+from pydrake.geometry import (
+    Box,
+    Capsule,
+    Convex,
+    Cylinder,
+    Ellipsoid,
+    HalfSpace,
+    Mesh,
+    Role,
+    Sphere,
+)
 
 
 class VoxelOccupancy:
@@ -22,7 +35,7 @@ class VoxelOccupancy:
         self._context = plant.CreateDefaultContext()
         instances = (set(range(plant.num_model_instances())) if instance_names is None else
                      {int(plant.GetModelInstanceByName(n)) for n in instance_names})
-        self._geometries = []  # (body, X_BG, shape kind, half sizes)
+        self._geometries = []  # (body, X_BG, shape kind, parameters, centre p_GC, radius)
         for geometry_id in inspector.GetAllGeometryIds(Role.kProximity):
             body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
             if body is None or int(body.model_instance()) not in instances:
@@ -39,16 +52,17 @@ class VoxelOccupancy:
         are tested when it is given."""
         mask = np.zeros(self.grid.count, dtype=bool)
         self.plant.SetPositions(self._context, q)
-        for body, X_BG, kind, half in self._geometries:
+        for body, X_BG, kind, parameters, centre, radius in self._geometries:
             X_WG = self.plant.EvalBodyPoseInWorld(self._context, body) @ X_BG
-            reach = np.linalg.norm(half) + margin
-            indices = self._indices_in_box(X_WG.translation() - reach, X_WG.translation() + reach)
+            p_WC = X_WG @ centre
+            reach = radius + margin
+            indices = self._indices_in_box(p_WC - reach, p_WC + reach)
             if among is not None:
                 indices = indices[among[indices]]
             if indices.size == 0:
                 continue
             p_G = (self.grid.centres_of(indices) - X_WG.translation()) @ X_WG.rotation().matrix()
-            mask[indices[_distance(kind, half, p_G) <= margin]] = True
+            mask[indices[_distance(kind, parameters, p_G) <= margin]] = True
         return mask
 
     def _indices_in_box(self, lo, hi):
@@ -66,25 +80,42 @@ class VoxelOccupancy:
 
 
 def _shape_extent(shape):
-    """(kind, half sizes (3,)) of a shape: the parameters _distance needs."""
+    """(kind, parameters, centre p_GC (3,), radius) of a shape: the parameters
+    _distance needs, and a sphere about C in the shape's frame G that holds it."""
+    if isinstance(shape, Mesh | Convex):
+        hull = shape.GetConvexHull()
+        vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+        normals = np.array([hull.face_normal(f) for f in range(hull.num_faces())])
+        offsets = np.array([normals[f] @ vertices[hull.element(f).vertex(0)]
+                            for f in range(hull.num_faces())])
+        centre = (vertices.min(axis=0) + vertices.max(axis=0)) / 2
+        return ("hull", (normals, offsets), centre,
+                float(np.linalg.norm(vertices - centre, axis=1).max()))
     if isinstance(shape, Box):
-        return "box", np.array([shape.width(), shape.depth(), shape.height()]) / 2
-    if isinstance(shape, Sphere):
-        return "sphere", np.full(3, shape.radius())
-    if isinstance(shape, Cylinder):
-        return "cylinder", np.array([shape.radius(), shape.radius(), shape.length() / 2])
-    if isinstance(shape, Capsule):
-        return "capsule", np.array([shape.radius(), shape.radius(),
-                                    shape.length() / 2 + shape.radius()])
-    if isinstance(shape, Ellipsoid):
-        return "box", np.array([shape.a(), shape.b(), shape.c()])
-    vertices = shape.GetConvexHull().vertices()
-    corners = np.array([vertices[i] for i in range(len(vertices))])
-    return "box", np.abs(corners).max(axis=0)
+        half = np.array([shape.width(), shape.depth(), shape.height()]) / 2
+        kind = "box"
+    elif isinstance(shape, Sphere):
+        half, kind = np.full(3, shape.radius()), "sphere"
+    elif isinstance(shape, Cylinder):
+        half = np.array([shape.radius(), shape.radius(), shape.length() / 2])
+        kind = "cylinder"
+    elif isinstance(shape, Capsule):
+        half = np.array([shape.radius(), shape.radius(), shape.length() / 2 + shape.radius()])
+        kind = "capsule"
+    elif isinstance(shape, Ellipsoid):
+        half, kind = np.array([shape.a(), shape.b(), shape.c()]), "box"
+    else:
+        raise TypeError(f"no voxel occupancy for a {type(shape).__name__}")
+    return kind, half, np.zeros(3), float(np.linalg.norm(half))
 
 
 def _distance(kind, half, p):
-    """(K,) distance from points p (K, 3) in the shape's frame to the shape (0 inside)."""
+    """(K,) distance from points p (K, 3) in the shape's frame to the shape (0 inside);
+    for a hull ((F, 3) unit face normals, (F,) plane offsets) the largest distance
+    beyond a face plane, which is the distance on faces and less near edges."""
+    if kind == "hull":
+        normals, offsets = half
+        return np.maximum((p @ normals.T - offsets).max(axis=1), 0.0)
     if kind == "box":
         return np.linalg.norm(np.maximum(np.abs(p) - half, 0.0), axis=1)
     if kind == "sphere":
