@@ -9,7 +9,15 @@ the plant's positions, both in a context (:class:`CellDiagram`).
 """
 
 import numpy as np
-from pydrake.geometry import Box, MakeRenderEngineVtk, RenderEngineVtkParams, SceneGraph
+from pydrake.geometry import (
+    Box,
+    Convex,
+    MakeRenderEngineVtk,
+    Mesh,
+    RenderEngineVtkParams,
+    Role,
+    SceneGraph,
+)
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
 from pydrake.multibody.plant import (
@@ -17,12 +25,14 @@ from pydrake.multibody.plant import (
     CoulombFriction,
     MultibodyPlant,
 )
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from pydrake.systems.sensors import RgbdSensor
 
 from drake_occl.depth_camera import DepthCameraModel
 from drake_occl.errors import InputError
+from drake_occl.mesh_conversion import DRAKE_MESH_SUFFIXES
 from drake_occl.model_packages import add_model_packages
 from drake_occl.poses import robot_names
 from drake_occl.yaml_files import first_line
@@ -67,7 +77,7 @@ class CellDiagram:
         else:
             self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
         parser = Parser(self.plant)
-        add_model_packages(parser.package_map())
+        add_model_packages(parser.package_map(), scenario.package_xmls)
         try:
             ProcessModelDirectives(
                 ModelDirectives(directives=[*scenario.directives, *extra_directives]),
@@ -79,6 +89,7 @@ class CellDiagram:
             self.plant.world_body(), RigidTransform([0, 0, -FLOOR_THICKNESS / 2]),
             Box(FLOOR_EXTENT, FLOOR_EXTENT, FLOOR_THICKNESS), "floor", CoulombFriction())
         self.plant.Finalize()
+        check_visible_geometry(self.plant, self.scene_graph.model_inspector(), scenario.source)
         if kinematic:
             to_pose = builder.AddNamedSystem("to_pose", MultibodyPositionToGeometryPose(self.plant))
             builder.Connect(to_pose.get_output_port(),
@@ -151,6 +162,36 @@ def build_cell_diagram(scenario, camera_names, builder=None, **options) -> CellD
     See CellDiagram for passing a ``builder`` of the caller's own and ``options``.
     """
     return CellDiagram(scenario, camera_names, builder, **options)
+
+
+def check_visible_geometry(plant, inspector, source):
+    """Raises InputError for a body the cameras cannot see but that collides.
+
+    A body with collision geometry and no perception geometry that
+    ``RenderEngineVtk`` draws (a missing visual, or a mesh other than OBJ or glTF)
+    would hide from every camera while the figures counted it: the cell would be
+    measured empty where it is not.
+    """
+    for i in range(plant.num_bodies()):
+        body = plant.get_body(BodyIndex(i))
+        frame_id = plant.GetBodyFrameIdIfExists(body.index())
+        if body.index() == plant.world_body().index() or frame_id is None:
+            continue
+        if not inspector.NumGeometriesForFrameWithRole(frame_id, Role.kProximity):
+            continue
+        if not any(_drawable(inspector.GetShape(g))
+                   for g in inspector.GetGeometries(frame_id, Role.kPerception)):
+            raise InputError(
+                source, "directives", f"model '{plant.GetModelInstanceName(body.model_instance())}'"
+                f" body '{body.name()}' has collision geometry but nothing the cameras render "
+                f"(a visual, with meshes as {' or '.join(DRAKE_MESH_SUFFIXES)})")
+
+
+def _drawable(shape):
+    """Whether RenderEngineVtk draws the shape (it skips meshes of other formats)."""
+    if isinstance(shape, Mesh | Convex):
+        return shape.extension() in DRAKE_MESH_SUFFIXES
+    return True
 
 
 def _make_vtk_engine(scenario):

@@ -11,6 +11,7 @@ import sys
 import time
 
 from drake_occl.errors import InputError
+from drake_occl.model_packages import set_command_line_packages
 from drake_occl.path_guard import DEFAULT_MARGIN
 
 
@@ -41,8 +42,15 @@ def _command(commands, name, run, help, layout=True):
         command.add_argument("--layout", required=True, help="layout file (YAML)")
     command.add_argument("--voxel-size", type=_positive_float,
                          help="voxel edge [m], overrides the scenario's workspace.voxel_size")
+    _package_option(command)
     command.set_defaults(run=run)
     return command
+
+
+def _package_option(command):
+    command.add_argument("--package", action="append", default=[], metavar="NAME=DIR",
+                         help="a package for package:// URLs (repeat for more; also "
+                         "ROS_PACKAGE_PATH and the scenario's package_xmls)")
 
 
 def _parser():
@@ -278,6 +286,7 @@ def _finish_meshcat(meshcat, html, serve):
 def main(argv=None):
     args = _parser().parse_args(argv)
     try:
+        set_command_line_packages(args.package)
         return args.run(args)
     except (InputError, OSError) as error:  # OSError: an output path that cannot be written
         print(f"drake-occl {args.command}: {error}", file=sys.stderr)

@@ -1,11 +1,18 @@
-"""Where the project's models live, and how Drake finds them.
+"""Where models live, and how Drake finds them.
 
 The folder ``models/`` is installed as the Python package ``drake_occl_models``
 and registered in Drake's package map under the same name, so that
 ``package://drake_occl_models/industrial_arm.sdf`` resolves wherever drake-occl is
 installed, editable or not.
+
+A user's own packages come from three places, in this order of precedence:
+``--package NAME=DIR`` on the command line (kept in the environment variable
+``DRAKE_OCCL_PACKAGES`` so that worker processes see them too), a scenario's
+``package_xmls`` list (as in Drake's hardware_sim) and ``ROS_PACKAGE_PATH``.
 """
 
+import os
+import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
 import drake_occl_models
@@ -15,6 +22,8 @@ from drake_occl.errors import InputError
 from drake_occl.yaml_files import first_line
 
 PACKAGE_NAME = "drake_occl_models"
+# NAME=DIR pairs separated by os.pathsep: the --package options of this process.
+PACKAGES_ENV = "DRAKE_OCCL_PACKAGES"
 
 
 def models_dir() -> Path:
@@ -22,30 +31,84 @@ def models_dir() -> Path:
     return Path(drake_occl_models.__file__).resolve().parent
 
 
-def add_model_packages(package_map):
-    """Registers ``drake_occl_models`` in a Drake ``PackageMap`` (idempotent)."""
+def add_model_packages(package_map, package_xmls=()):
+    """Registers ``drake_occl_models``, the ``--package`` folders, ``package_xmls``
+    (absolute paths of package.xml files) and ``ROS_PACKAGE_PATH`` in a Drake
+    ``PackageMap``. A name already known keeps its folder (idempotent)."""
     if not package_map.Contains(PACKAGE_NAME):
         package_map.Add(PACKAGE_NAME, str(models_dir()))
+    for name, folder in command_line_packages():
+        if not package_map.Contains(name):
+            package_map.Add(name, folder)
+    for xml in package_xmls:
+        if not package_map.Contains(package_xml_name(xml)):
+            package_map.AddPackageXml(str(xml))
+    if os.environ.get("ROS_PACKAGE_PATH"):
+        package_map.PopulateFromRosPackagePath()
 
 
-def model_file_url(url, folder, source, field) -> str:
+def make_package_map(package_xmls=()) -> PackageMap:
+    """A new PackageMap with everything :func:`add_model_packages` registers."""
+    package_map = PackageMap()
+    add_model_packages(package_map, package_xmls)
+    return package_map
+
+
+def set_command_line_packages(specs):
+    """Checks ``--package NAME=DIR`` values and makes them this process's packages
+    (and its future workers'). Raises InputError on a malformed value or a
+    missing folder."""
+    pairs = []
+    for spec in specs:
+        name, sep, folder = spec.partition("=")
+        if not sep or not name or not folder:
+            raise InputError("--package", None, f"expected NAME=DIR, got '{spec}'")
+        if not Path(folder).is_dir():
+            raise InputError("--package", None, f"no such folder '{folder}' for package '{name}'")
+        pairs.append(f"{name}={Path(folder).resolve()}")
+    if pairs:
+        os.environ[PACKAGES_ENV] = os.pathsep.join(pairs)
+
+
+def command_line_packages() -> list[tuple[str, str]]:
+    """(name, folder) of each package given with ``--package``, in order."""
+    text = os.environ.get(PACKAGES_ENV, "")
+    return [tuple(pair.split("=", 1)) for pair in text.split(os.pathsep) if "=" in pair]
+
+
+def package_xml_name(path) -> str:
+    """The package name in a package.xml; raises InputError naming the file."""
+    try:
+        name = ElementTree.parse(path).getroot().findtext("name")
+    except (OSError, ElementTree.ParseError) as error:
+        raise InputError(path, None, f"cannot read the package.xml: {first_line(error)}") from None
+    if not name or not name.strip():
+        raise InputError(path, "name", "a package.xml needs a <name>")
+    return name.strip()
+
+
+def model_file_url(url, folder, source, field, package_xmls=()) -> str:
     """The URL Drake parses for a user's ``file:`` entry, checked to exist.
 
     ``url``: ``package://...``, ``file:///...`` or a path relative to ``folder``
     (which becomes ``file://`` plus the absolute path). Raises InputError naming
     ``source`` and ``field`` when the package is unknown or the file is missing.
     """
-    if "://" not in url:
-        url = "file://" + str((Path(folder) / url).resolve())
+    local = resolve_model_url(url, folder, source, field, package_xmls)
+    return url if "://" in url else "file://" + str(local)
+
+
+def resolve_model_url(url, folder, source, field, package_xmls=()) -> Path:
+    """The local file of a ``package://``, ``file://`` or relative URL, checked to exist."""
     if url.startswith("file://"):
         local = Path(url[len("file://"):])
+    elif "://" not in url:
+        local = (Path(folder) / url).resolve()
     else:
-        package_map = PackageMap()
-        add_model_packages(package_map)
         try:
-            local = Path(package_map.ResolveUrl(url))
+            local = Path(make_package_map(package_xmls).ResolveUrl(url))
         except Exception as error:  # Drake's RuntimeError for an unknown package
             raise InputError(source, field, first_line(error)) from None
     if not local.is_file():
         raise InputError(source, field, f"no such model file '{local}'")
-    return url
+    return local

@@ -17,7 +17,8 @@ from pydrake.multibody.parsing import ModelDirective
 from pydrake.systems.sensors import CameraConfig
 
 from drake_occl.errors import InputError
-from drake_occl.model_packages import model_file_url
+from drake_occl.model_meshes import drake_ready_model
+from drake_occl.model_packages import model_file_url, package_xml_name, resolve_model_url
 from drake_occl.yaml_files import first_line, load_typed, load_typed_data
 
 # A robot pose: model instance name -> joint positions (radians, metres), in the
@@ -121,6 +122,9 @@ class OptimizerConfig:
 class Scenario:
     """Everything a scenario file holds (docs/design.md, section 5)."""
 
+    # package.xml files (paths relative to the scenario file) of the packages its
+    # package:// URLs name, as in Drake's hardware_sim.
+    package_xmls: list[str] = dataclasses.field(default_factory=list)
     # The cell: robots, fixtures and their welds as Drake ModelDirectives. ``file:``
     # takes package:// and file:// URLs and paths relative to the scenario file.
     directives: list[ModelDirective] = dataclasses.field(default_factory=list)
@@ -182,14 +186,30 @@ def load_scenario(*, filename=None, data=None, defaults=None, voxel_size=None) -
     return scenario
 
 
+def _resolve_package_xmls(scenario, folder, source):
+    """Makes ``package_xmls`` absolute and checks each names a package."""
+    for i, xml in enumerate(scenario.package_xmls):
+        path = (folder / xml).resolve()
+        if not path.is_file():
+            raise InputError(source, f"package_xmls[{i}]", f"no such file '{path}'")
+        package_xml_name(path)
+        scenario.package_xmls[i] = str(path)
+
+
 def _resolve_model_files(scenario, folder, source):
-    """Turns relative ``file:`` paths into ``file://`` URLs and checks they exist."""
+    """Turns relative ``file:`` paths into ``file://`` URLs, checks they exist, and
+    points models with meshes Drake cannot use at converted copies."""
+    _resolve_package_xmls(scenario, folder, source)
     for i, directive in enumerate(scenario.directives):
         for kind in ("add_model", "add_directives"):
             item = getattr(directive, kind)
             if item is not None:
-                item.file = model_file_url(item.file, folder, source,
-                                           f"directives[{i}].{kind}.file")
+                field = f"directives[{i}].{kind}.file"
+                url = model_file_url(item.file, folder, source, field, scenario.package_xmls)
+                if kind == "add_model":
+                    local = resolve_model_url(url, folder, source, field, scenario.package_xmls)
+                    url = drake_ready_model(url, local, scenario.package_xmls)
+                item.file = url
 
 
 def _check(scenario):

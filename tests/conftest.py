@@ -7,6 +7,7 @@ top-level key with the ``cell_yaml`` fixture, or load YAML over it in layers
 with ``load_scenario(data=..., defaults=...)``.
 """
 
+import os
 import textwrap
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.sensors import CameraConfig
 
 from drake_occl.depth_camera import DepthCameraModel
+from drake_occl.model_meshes import CACHE_ENV
 from drake_occl.scenario import load_scenario
 
 D435 = """\
@@ -152,3 +154,10 @@ def d435_model():
              z_far: 5.0}""")
         return DepthCameraModel.from_camera_config(config, downsample)
     return model
+
+
+@pytest.fixture(scope="session", autouse=True)
+def mesh_cache(tmp_path_factory):
+    """Converted meshes go to a folder of the test session, not the user's cache."""
+    os.environ[CACHE_ENV] = str(tmp_path_factory.mktemp("mesh-cache"))
+    return os.environ[CACHE_ENV]

@@ -1,0 +1,128 @@
+"""Mesh files into the formats Drake renders and collides: OBJ (with normals) or glTF.
+
+``RenderEngineVtk`` draws only ``.obj`` and ``.gltf`` meshes (others are skipped
+with a warning) and Drake's convex hulls (how it collides a ``Mesh``) take only
+``.obj``, ``.vtk`` and ``.gltf``, while robot vendors ship STL and COLLADA. Files
+are read with trimesh (STL, PLY, OBJ, glTF/GLB; COLLADA through pycollada) into
+metres with +z up: COLLADA's ``<unit meter>`` and ``<up_axis>`` are applied
+(trimesh only records them), and glTF, y-up by its specification, is turned
+z-up. A glTF is written y-up again, the way Drake reads it. Visuals can be
+decimated to a triangle budget (fast-simplification's quadric decimation).
+"""
+
+import dataclasses
+import xml.etree.ElementTree as ElementTree
+from pathlib import Path
+
+import numpy as np
+
+from drake_occl.errors import InputError
+from drake_occl.yaml_files import first_line
+
+# What Drake renders and takes for convex hulls as it is.
+DRAKE_MESH_SUFFIXES = (".obj", ".gltf")
+# What this module reads.
+MESH_SUFFIXES = (".stl", ".dae", ".ply", ".obj", ".gltf", ".glb")
+
+# Rotations (3, 3) from a file's up axis to +z up.
+_Y_UP_TO_Z_UP = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # +90 deg about x
+_X_UP_TO_Z_UP = np.array([[0.0, 0, -1], [0, 1, 0], [1, 0, 0]])  # -90 deg about y
+
+
+@dataclasses.dataclass
+class ConvertedMesh:
+    """What one conversion did: the file written and its triangle counts."""
+
+    path: Path
+    triangles_in: int
+    triangles_out: int
+
+
+def load_mesh(path):
+    """A file's triangles as one ``trimesh.Trimesh`` in metres, +z up.
+
+    Raises InputError naming the file when it cannot be read or holds no triangles.
+    """
+    import trimesh
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise InputError(path, None, f"unsupported mesh format '{path.suffix}' (supported: "
+                         f"{', '.join(MESH_SUFFIXES)})")
+    try:
+        mesh = trimesh.load(str(path), force="mesh", process=False)
+    except Exception as error:  # trimesh and pycollada raise many kinds
+        raise InputError(path, None, f"cannot read the mesh: {first_line(error)}") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise InputError(path, None, "the mesh file holds no triangles")
+    if suffix == ".dae":
+        scale, rotation = _collada_frame(path)
+        mesh.apply_transform(_homogeneous(scale * rotation))
+    elif suffix in (".gltf", ".glb"):
+        mesh.apply_transform(_homogeneous(_Y_UP_TO_Z_UP))
+    return mesh
+
+
+def save_mesh(mesh, path):
+    """Writes a z-up mesh as ``.obj`` (vertex normals, no material) or ``.gltf``
+    (one self-contained file, turned y-up as glTF requires)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix == ".gltf":
+        from trimesh.exchange.gltf import export_gltf
+        y_up = mesh.copy()
+        y_up.apply_transform(_homogeneous(_Y_UP_TO_Z_UP.T))
+        files = export_gltf(y_up, embed_buffers=True)
+        path.write_bytes(files["model.gltf"])
+    elif path.suffix == ".obj":
+        mesh.export(str(path), file_type="obj", include_normals=True, include_texture=False)
+    else:
+        raise ValueError(f"can only write .obj or .gltf, not '{path.suffix}'")
+
+
+def decimate(mesh, max_triangles):
+    """The mesh with at most ``max_triangles`` triangles (quadric decimation)."""
+    import fast_simplification
+    import trimesh
+
+    if len(mesh.faces) <= max_triangles:
+        return mesh
+    points, faces = fast_simplification.simplify(
+        np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64),
+        target_count=int(max_triangles))
+    return trimesh.Trimesh(points, faces, process=True)
+
+
+def convert_mesh(source, target, max_triangles=None) -> ConvertedMesh:
+    """Converts the mesh file ``source`` into ``target`` (.obj or .gltf), decimated
+    to ``max_triangles`` when given."""
+    mesh = load_mesh(source)
+    triangles_in = len(mesh.faces)
+    if max_triangles is not None:
+        mesh = decimate(mesh, max_triangles)
+    save_mesh(mesh, target)
+    return ConvertedMesh(Path(target), triangles_in, len(mesh.faces))
+
+
+def _collada_frame(path):
+    """(metres per file unit, (3, 3) rotation to z-up) from a COLLADA file's <asset>."""
+    asset = None
+    for element in ElementTree.parse(path).getroot():
+        if element.tag.rsplit("}", 1)[-1] == "asset":
+            asset = element
+    scale, up = 1.0, "Y_UP"  # COLLADA's defaults
+    for element in asset if asset is not None else ():
+        tag = element.tag.rsplit("}", 1)[-1]
+        if tag == "unit":
+            scale = float(element.get("meter", "1"))
+        elif tag == "up_axis":
+            up = (element.text or "").strip()
+    rotation = {"Y_UP": _Y_UP_TO_Z_UP, "X_UP": _X_UP_TO_Z_UP}.get(up, np.eye(3))
+    return scale, rotation
+
+
+def _homogeneous(linear):
+    matrix = np.eye(4)
+    matrix[:3, :3] = linear
+    return matrix

@@ -1,0 +1,169 @@
+"""Robot and fixture models whose meshes Drake cannot use, made usable.
+
+A URDF or SDF in a scenario's directives may name STL, COLLADA, PLY or GLB
+meshes, which ``RenderEngineVtk`` does not draw and Drake's convex hulls do not
+take. :func:`drake_ready_model` converts them (drake_occl.mesh_conversion) and
+writes a copy of the model file whose mesh references point at the converted
+files, into a cache keyed by the content of the model and of every mesh: the
+work is done once, and each process says once that it did it. A mesh file given
+directly as a model (a fixture from CAD) becomes an OBJ, which Drake's parser
+takes as a one-body model named after the file.
+"""
+
+import dataclasses
+import hashlib
+import os
+import sys
+import xml.etree.ElementTree as ElementTree
+from pathlib import Path
+
+from drake_occl.atomic_files import write_atomic
+from drake_occl.errors import InputError
+from drake_occl.mesh_conversion import DRAKE_MESH_SUFFIXES, MESH_SUFFIXES, convert_mesh
+from drake_occl.model_packages import make_package_map
+from drake_occl.yaml_files import first_line
+
+# Where converted models are kept; by default $XDG_CACHE_HOME/drake-occl or ~/.cache/drake-occl.
+CACHE_ENV = "DRAKE_OCCL_CACHE"
+# Part of every cache key: bump it when conversions change.
+CONVERTER_VERSION = "1"
+DRAKE_NAMESPACE = "http://drake.mit.edu"
+
+ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
+
+
+@dataclasses.dataclass
+class MeshReference:
+    """One mesh a model file names: the XML node holding its URI and where it lives."""
+
+    node: ElementTree.Element
+    attribute: str | None  # URDF: "filename"; SDF: None (the URI is the node's text)
+    uri: str
+    path: Path
+    role: str  # "visual" or "collision"
+
+    def set_uri(self, uri):
+        if self.attribute is None:
+            self.node.text = uri
+        else:
+            self.node.set(self.attribute, uri)
+
+    @property
+    def needs_conversion(self):
+        """A format this project converts and Drake does not take (a .vtk stays)."""
+        suffix = self.path.suffix.lower()
+        return suffix in MESH_SUFFIXES and suffix not in DRAKE_MESH_SUFFIXES
+
+
+def cache_dir() -> Path:
+    """The folder of converted models (created on first use)."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "drake-occl"
+
+
+def parse_model(path):
+    """The XML tree of a URDF or SDF file; raises InputError naming the file."""
+    try:
+        return ElementTree.parse(path)
+    except (OSError, ElementTree.ParseError) as error:
+        raise InputError(path, None, f"cannot read the model: {first_line(error)}") from None
+
+
+def mesh_references(root, model_path, package_map) -> list[MeshReference]:
+    """Every mesh a URDF (``<mesh filename>``) or SDF (``<mesh><uri>``) names, resolved
+    to a local file (``package://``, ``model://``, ``file://`` or relative)."""
+    references = []
+    for role in ("visual", "collision"):
+        for element in root.iter(role):
+            for mesh in element.iter("mesh"):
+                if mesh.get("filename") is not None:
+                    node, attribute, uri = mesh, "filename", mesh.get("filename")
+                elif mesh.find("uri") is not None:
+                    node, attribute = mesh.find("uri"), None
+                    uri = (node.text or "").strip()
+                else:
+                    raise InputError(model_path, None, "a <mesh> without a file name")
+                path = _resolve_mesh_uri(uri, model_path, package_map)
+                references.append(MeshReference(node, attribute, uri, path, role))
+    return references
+
+
+def drake_ready_model(url, local_path, package_xmls=()) -> str:
+    """The URL of a model Drake can render and collide: ``url`` itself when its
+    meshes are all OBJ or glTF, else that of a converted copy in the cache.
+
+    ``local_path``: the file ``url`` names; ``package_xmls``: the scenario's.
+    Errors name the model or mesh file.
+    """
+    local_path = Path(local_path)
+    suffix = local_path.suffix.lower()
+    if suffix in MESH_SUFFIXES:
+        if suffix in DRAKE_MESH_SUFFIXES:
+            return url
+        key = _content_key([local_path])
+        target = cache_dir() / key / (local_path.stem + ".obj")
+        if not target.is_file():
+            convert_mesh(local_path, target)
+            _say_converted(local_path, 1, target.parent)
+        return "file://" + str(target)
+    if suffix not in (".urdf", ".sdf"):
+        return url
+    tree = parse_model(local_path)
+    references = mesh_references(tree.getroot(), local_path, make_package_map(package_xmls))
+    if not any(r.needs_conversion for r in references):
+        return url
+    key = _content_key([local_path, *(r.path for r in references)])
+    target = cache_dir() / key / local_path.name
+    if not target.is_file():
+        folder = target.parent
+        converted = {}
+        for reference in references:
+            if reference.needs_conversion:
+                name = converted.get(reference.path)
+                if name is None:
+                    name = f"meshes/{len(converted):03d}_{reference.path.stem}.obj"
+                    convert_mesh(reference.path, folder / name)
+                    converted[reference.path] = name
+                reference.set_uri("file://" + str(folder / name))
+            else:
+                reference.set_uri("file://" + str(reference.path))
+        write_model(tree, target)
+        _say_converted(local_path, len(converted), folder)
+    return "file://" + str(target)
+
+
+def write_model(tree, path):
+    """Writes a model's XML tree atomically, with its XML declaration."""
+    write_atomic(path, ElementTree.tostring(tree.getroot(), encoding="unicode",
+                                            xml_declaration=True) + "\n")
+
+
+def _resolve_mesh_uri(uri, model_path, package_map) -> Path:
+    if uri.startswith("file://"):
+        path = Path(uri[len("file://"):])
+    elif uri.startswith(("package://", "model://")):
+        try:
+            path = Path(package_map.ResolveUrl("package://" + uri.split("://", 1)[1]))
+        except Exception as error:  # Drake's RuntimeError for an unknown package
+            raise InputError(model_path, None, f"mesh '{uri}': {first_line(error)}; name its "
+                             "folder with --package NAME=DIR or in package_xmls") from None
+    else:
+        path = Path(model_path).parent / uri
+    if not path.is_file():
+        raise InputError(model_path, None, f"mesh '{uri}': no such file '{path}'")
+    return path.resolve()
+
+
+def _content_key(paths) -> str:
+    digest = hashlib.sha256(CONVERTER_VERSION.encode())
+    for path in paths:
+        digest.update(str(path.name).encode())
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()[:24]
+
+
+def _say_converted(model_path, count, folder):
+    print(f"drake-occl: converted {count} mesh{'es' if count != 1 else ''} of {model_path} "
+          f"to OBJ into {folder} (once: the cache is keyed by content)", file=sys.stderr)
