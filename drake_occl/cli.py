@@ -7,41 +7,70 @@ Exit status: 0 on success, 2 on bad input or an output that cannot be written
 
 import argparse
 import json
+import os
 import sys
 import time
+from pathlib import Path
 
-from drake_occl.errors import InputError
+from drake_occl import validation
+from drake_occl.errors import InputError, VoxelBudgetError
 from drake_occl.model_packages import set_command_line_packages
 from drake_occl.path_guard import DEFAULT_MARGIN
+from drake_occl.voxel_grid import DEFAULT_MAX_VOXELS
+
+# The scenario fields that options override: a library error naming the field is
+# reported as the option's when the option was given.
+OPTION_OF_FIELD = {"workspace.voxel_size": "voxel_size"}
 
 
-def _number(text):
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line, as every other error."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
-def _positive_float(text):
-    if not _number(text) > 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
-    return float(text)
+def _number(unit="", **bounds):
+    """An option's type: a finite number in the bounds (validation.number)."""
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+        try:
+            return validation.number(None, None, value, unit, **bounds)
+        except InputError as error:
+            raise argparse.ArgumentTypeError(error.message) from None
+    return parse
 
 
-def _non_negative_float(text):
-    if not _number(text) >= 0:
-        raise argparse.ArgumentTypeError(f"must be 0 or more, got {text}")
-    return float(text)
+def _whole(check=validation.integer, **bounds):
+    """An option's type: a whole number passing ``check`` (validation.integer, .seed)."""
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+        try:
+            return check(None, None, value, **bounds)
+        except InputError as error:
+            raise argparse.ArgumentTypeError(error.message) from None
+    return parse
 
 
-def _command(commands, name, run, help, layout=True):
-    """A subcommand taking a scenario file, --voxel-size and (optionally) one --layout."""
+def _command(commands, name, run, help, layout=True, max_voxels=True):
+    """A subcommand taking a scenario file, --voxel-size, --max-voxels and
+    (optionally) one --layout."""
     command = commands.add_parser(name, help=help)
     command.add_argument("scenario", help="scenario file (YAML)")
     if layout:
         command.add_argument("--layout", required=True, help="layout file (YAML)")
-    command.add_argument("--voxel-size", type=_positive_float,
+    command.add_argument("--voxel-size", type=_number("m", above=0),
                          help="voxel edge [m], overrides the scenario's workspace.voxel_size")
+    if max_voxels:
+        command.add_argument("--max-voxels", type=_whole(at_least=1), default=DEFAULT_MAX_VOXELS,
+                             help="refuse work spaces of more voxels (default "
+                             f"{DEFAULT_MAX_VOXELS:,}, about 1.5 GB)")
     _package_option(command)
     command.set_defaults(run=run)
     return command
@@ -54,7 +83,7 @@ def _package_option(command):
 
 
 def _parser():
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="drake-occl",
         description="Occlusion-aware camera placement and occlusion detection for robot cells.")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -66,14 +95,15 @@ def _parser():
 
     optimize = _command(commands, "optimize", _optimize,
                         "search camera layouts with NSGA-II over the scenarios (Section IV)",
-                        layout=False)
+                        layout=False, max_voxels=False)
     optimize.add_argument("--out", required=True, help="folder for the results")
     optimize.add_argument("--cameras", type=int, help="number of cameras (placement.count)")
     optimize.add_argument("--generations", type=int, help="(optimizer.generations)")
     optimize.add_argument("--population", type=int, help="(optimizer.population)")
-    optimize.add_argument("--seed", type=int, help="(optimizer.seed)")
-    optimize.add_argument("--workers", type=int, default=1,
-                          help="evaluate each generation in this many processes")
+    optimize.add_argument("--seed", type=_whole(validation.seed), help="(optimizer.seed)")
+    optimize.add_argument("--workers", type=_whole(at_least=1), default=1,
+                          help="evaluate each generation in this many processes (at most the "
+                          "machine's processors)")
     optimize.add_argument("--dask", metavar="ADDRESS",
                           help="evaluate on the Dask cluster whose scheduler is at ADDRESS")
     optimize.add_argument("--resume", action="store_true",
@@ -89,9 +119,10 @@ def _parser():
                       layout=False)
     report.add_argument("--layout", action="append", required=True,
                         help="layout file (YAML); repeat for more")
-    report.add_argument("--random-poses", type=int, default=25,
+    report.add_argument("--random-poses", type=_whole(at_least=0), default=25,
                         help="valid random poses that belong to no scenario (default 25)")
-    report.add_argument("--seed", type=int, default=2024, help="seed of the random poses")
+    report.add_argument("--seed", type=_whole(validation.seed), default=2024,
+                        help="seed of the random poses")
     output = report.add_mutually_exclusive_group()
     output.add_argument("--markdown", action="store_true", help="print a markdown table")
     output.add_argument("--json", action="store_true", help="print one JSON object")
@@ -100,9 +131,9 @@ def _parser():
                         "run a plan in the deployed cell, checking each motion before it starts")
     simulate.add_argument("--plan", required=True, help="plan file (YAML)")
     simulate.add_argument("--events", metavar="JSONL", help="write one JSON line per decision")
-    simulate.add_argument("--margin", type=_positive_float, default=DEFAULT_MARGIN,
+    simulate.add_argument("--margin", type=_number("m", above=0), default=DEFAULT_MARGIN,
                           help=f"dilation of the swept volumes [m] (default {DEFAULT_MARGIN})")
-    simulate.add_argument("--threshold", type=_non_negative_float, default=0.0,
+    simulate.add_argument("--threshold", type=_number("m3", at_least=0), default=0.0,
                           help="hidden volume [m3] in a swept volume above which to warn")
     simulate.add_argument("--meshcat", action="store_true",
                           help="show the run in meshcat (address printed) and keep serving")
@@ -126,7 +157,10 @@ def _detect(args):
     from drake_occl.reports import detection_json, detection_table
     from drake_occl.scenario import load_scenario
 
-    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size)
+    if args.map:
+        _check_picture("--map", args.map)
+    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
+                             max_voxels=args.max_voxels)
     layout = load_layout(args.layout)
     evaluator = LayoutEvaluator(scenario, len(layout.cameras))
     results = evaluator.evaluate_layout(layout, keep_labels=bool(args.map))
@@ -148,6 +182,15 @@ def _detect(args):
 def _optimize(args):
     from drake_occl.optimization import OptimizationSettings, run_optimization
 
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", None, f"'{out}' is a file, not a folder")
+    processors = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+    if args.workers > processors:
+        print(f"drake-occl optimize: --workers {args.workers} capped at {processors}, the "
+              "processors this machine has", file=sys.stderr)
+        args.workers = processors
     settings = OptimizationSettings(
         scenario=args.scenario, out=args.out, cameras=args.cameras,
         generations=args.generations, population=args.population, seed=args.seed,
@@ -176,9 +219,8 @@ def _report(args):
     from drake_occl.reports import table1_json, table1_text
     from drake_occl.scenario import load_scenario
 
-    if args.random_poses < 0:
-        raise InputError("--random-poses", None, f"must be 0 or more, got {args.random_poses}")
-    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size)
+    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
+                             max_voxels=args.max_voxels)
     layouts = [(path, load_layout(path)) for path in args.layout]
     evaluators, rows, random = {}, [], None
     for path, layout in layouts:
@@ -206,7 +248,10 @@ def _simulate(args):
     from drake_occl.plan import load_plan
     from drake_occl.scenario import load_scenario
 
-    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size)
+    for option, path in (("--events", args.events), ("--html", args.html)):
+        _check_output(option, path)
+    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
+                             max_voxels=args.max_voxels)
     layout = load_layout(args.layout)
     plan = load_plan(args.plan)
     show = args.meshcat or args.html
@@ -239,7 +284,9 @@ def _inspect(args):
     from drake_occl.poses import PoseResolver
     from drake_occl.scenario import load_scenario
 
-    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size)
+    _check_output("--html", args.html)
+    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
+                             max_voxels=args.max_voxels)
     layout = load_layout(args.layout)
     evaluator = LayoutEvaluator(scenario, len(layout.cameras))
     if args.pose is None:
@@ -259,6 +306,24 @@ def _inspect(args):
           file=sys.stderr)
     _finish_meshcat(meshcat, args.html, serve=args.serve or not args.html)
     return 0
+
+
+def _check_output(option, path):
+    """Refuses an output file that cannot be written, before the work that makes it."""
+    from drake_occl.atomic_files import unwritable_reason
+    reason = path and unwritable_reason(path)
+    if reason:
+        raise InputError(option, None, f"'{path}' {reason}")
+
+
+def _check_picture(option, path):
+    """An output picture: writable, in a format matplotlib writes."""
+    _check_output(option, path)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    formats = FigureCanvasAgg.get_supported_filetypes()
+    if Path(path).suffix.lower().lstrip(".") not in formats:
+        raise InputError(option, None, f"'{path}': expected a picture file ending in one of "
+                         f"{', '.join('.' + f for f in sorted(formats))}")
 
 
 def _start_meshcat():
@@ -283,12 +348,33 @@ def _finish_meshcat(meshcat, html, serve):
             pass
 
 
+def _message(error, args):
+    """The one line for an InputError: a field an option overrode is named as the option."""
+    option = OPTION_OF_FIELD.get(error.field)
+    if option is not None and getattr(args, option, None) is not None:
+        text = f"--{option.replace('_', '-')}: {error.message} (it overrides {error.field} of " \
+               f"{error.source})"
+    else:
+        text = str(error)
+    if isinstance(error, VoxelBudgetError):
+        text += ("; use larger voxels" if getattr(args, "max_voxels", None) is None else
+                 "; use larger voxels, or allow more with --max-voxels")
+    return text
+
+
 def main(argv=None):
-    args = _parser().parse_args(argv)
+    """Runs a command; returns its exit status (usage errors and --help included)."""
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exit:  # argparse exits after printing its one line or the help
+        return exit.code
     try:
         set_command_line_packages(args.package)
         return args.run(args)
-    except (InputError, OSError) as error:  # OSError: an output path that cannot be written
+    except InputError as error:
+        print(f"drake-occl {args.command}: {_message(error, args)}", file=sys.stderr)
+        return 2
+    except OSError as error:  # an output path that cannot be written
         print(f"drake-occl {args.command}: {error}", file=sys.stderr)
         return 2
 

@@ -12,5 +12,15 @@ class InputError(ValueError):
     def __init__(self, source, field, message):
         self.source = str(source)
         self.field = field
+        self.message = message
         where = f"{self.source}: {field}" if field else self.source
         super().__init__(f"{where}: {message}")
+
+
+class VoxelBudgetError(InputError):
+    """A work space with more voxels than allowed: ``count`` voxels would need
+    about ``bytes`` of memory, more than ``limit`` voxels allow."""
+
+    def __init__(self, source, field, count, bytes, limit, message):
+        super().__init__(source, field, message)
+        self.count, self.bytes, self.limit = count, bytes, limit

@@ -12,21 +12,31 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 from pydrake.math import RigidTransform, RotationMatrix
 
+from drake_occl import validation
 from drake_occl.atomic_files import write_atomic
 from drake_occl.errors import InputError
 from drake_occl.yaml_files import load_typed
 
+# Pitch below the horizon, from straight up (-90) to straight down (90) [deg].
+PITCH_RANGE_DEG = {"at_least": -90.0, "at_most": 90.0}
+# The keys every camera of a layout file must give (None until loaded).
+REQUIRED_KEYS = ("position", "yaw_deg", "pitch_deg")
+
 
 @dataclasses.dataclass
 class CameraPose:
-    """One camera: ``yaw_deg`` about world +z (0 looks along +x, counter-clockwise
-    positive), ``pitch_deg`` below the horizon (90 looks straight down),
-    ``roll_deg`` about the optical axis."""
+    """One camera: ``position`` [m], ``yaw_deg`` about world +z (0 looks along +x,
+    counter-clockwise positive), ``pitch_deg`` below the horizon (90 looks
+    straight down), ``roll_deg`` about the optical axis.
+
+    ``position``, ``yaw_deg`` and ``pitch_deg`` have no default: a layout file
+    that leaves one out is an error, not a camera at the origin looking along +x.
+    """
 
     name: str = ""
-    position: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    yaw_deg: float = 0.0
-    pitch_deg: float = 0.0
+    position: list[float] | None = None
+    yaw_deg: float | None = None
+    pitch_deg: float | None = None
     roll_deg: float = 0.0
 
 
@@ -68,9 +78,16 @@ def load_layout(path) -> Layout:
         raise InputError(path, "cameras", "a layout needs at least one camera")
     names = set()
     for i, camera in enumerate(layout.cameras):
-        if len(camera.position) != 3:
-            raise InputError(path, f"cameras[{i}].position",
-                             f"expected [x, y, z], got {camera.position}")
+        field = f"cameras[{i}]"
+        for key in REQUIRED_KEYS:
+            if getattr(camera, key) is None:
+                raise InputError(path, f"{field}.{key}", "missing: every camera needs "
+                                 f"{', '.join(REQUIRED_KEYS)}")
+        validation.vector(path, f"{field}.position", camera.position, 3, "m")
+        validation.number(path, f"{field}.yaw_deg", camera.yaw_deg, "deg")
+        validation.number(path, f"{field}.pitch_deg", camera.pitch_deg, "deg",
+                          **PITCH_RANGE_DEG)
+        validation.number(path, f"{field}.roll_deg", camera.roll_deg, "deg")
         if not camera.name:
             camera.name = f"cam{i}"
         if camera.name in names:

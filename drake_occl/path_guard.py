@@ -3,8 +3,9 @@
 At the start time of every motion of a plan (a discrete event), the guard takes
 the space the motion moves the robot into: its swept volume (the voxels within
 ``margin`` of the robot anywhere along the path, sampled every degree of joint
-motion) less the voxels within ``margin`` of the robot where it stands, computed
-once at construction. That space it intersects with the OcclusionDetector's
+motion) less the robot's own shell where it stands (the voxels within
+``SHELL`` = 5 cm of it, whatever the margin, so that a larger margin never checks
+less), computed once at construction. That space it intersects with the OcclusionDetector's
 labels at that moment, leaving out voxels that solid geometry fills right then
 (nothing can hide inside a fixture or another robot). The robot's own shell is
 left out because no camera can see behind the robot's own body (the underside
@@ -23,6 +24,8 @@ from pydrake.systems.framework import LeafSystem
 from drake_occl.occlusion_kernel import OCCLUDED, OUT_OF_SIGHT
 
 DEFAULT_MARGIN = 0.05
+# The robot's own shell at the motion's start, left out of the checked space [m].
+SHELL = 0.05
 # Far beyond any simulation: each motion's event is periodic in form, once in fact.
 _ONCE = 1e9
 
@@ -83,7 +86,7 @@ class PathGuard(LeafSystem):
             swept = np.zeros(grid.count, dtype=bool)
             for q in samples:
                 swept |= robot.near(q, margin)
-            self.swept.append(swept & ~robot.near(samples[0], margin))
+            self.swept.append(swept & ~robot.near(samples[0], SHELL))
 
         self._labels_port = self.DeclareAbstractInputPort(
             "labels", AbstractValue.Make(np.zeros(0, np.uint8)))

@@ -25,12 +25,14 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
-from pydrake.multibody.parsing import AddModel, ModelDirective
+from pydrake.multibody.parsing import AddModel, ModelDirective, Parser
+from pydrake.multibody.plant import MultibodyPlant
 
+from drake_occl import validation
 from drake_occl.errors import InputError
-from drake_occl.model_packages import model_file_url
+from drake_occl.model_packages import add_model_packages, model_file_url
 from drake_occl.poses import PoseResolver
-from drake_occl.yaml_files import load_typed
+from drake_occl.yaml_files import first_line, load_typed
 
 # Where an intruder waits before it enters: far below the floor, out of every frustum.
 PARKED_Z = -100.0
@@ -85,23 +87,52 @@ class ResolvedMotion:
 
 
 def load_plan(path) -> Plan:
-    """Loads a plan file and resolves intruder model files against its folder."""
+    """Loads a plan file, checks its numbers and resolves intruder model files
+    against its folder (each must parse as a model)."""
     path = Path(path)
     plan = load_typed(path, Plan)
+    if plan.duration is not None:
+        validation.number(path, "duration", plan.duration, "s", above=0)
+    for name, robot_plan in plan.robots.items():
+        field = f"robots.{name}"
+        if not isinstance(robot_plan.start, str):
+            validation.vector(path, f"{field}.start", robot_plan.start, len(robot_plan.start))
+        for k, motion in enumerate(robot_plan.motions):
+            where = f"{field}.motions[{k}]"
+            validation.number(path, f"{where}.start", motion.start, "s", at_least=0)
+            validation.number(path, f"{where}.duration", motion.duration, "s", above=0)
+            if not isinstance(motion.to, str):
+                validation.vector(path, f"{where}.to", motion.to, len(motion.to))
     for i, intruder in enumerate(plan.intruders):
         field = f"intruders[{i}]"
         if not intruder.name:
             raise InputError(path, f"{field}.name", "an intruder needs a name")
-        intruder.model = model_file_url(intruder.model, path.parent, path, f"{field}.model")
-        times = [w.time for w in intruder.waypoints]
-        if not times or any(b <= a for a, b in zip(times, times[1:])) or times[0] < 0:
-            raise InputError(path, f"{field}.waypoints",
-                             "expected waypoints at non-negative, increasing times")
+        if not intruder.waypoints:
+            raise InputError(path, f"{field}.waypoints", "an intruder needs waypoints")
         for j, waypoint in enumerate(intruder.waypoints):
-            if len(waypoint.xy) != 2:
-                raise InputError(path, f"{field}.waypoints[{j}].xy",
-                                 f"expected [x, y], got {waypoint.xy}")
+            validation.number(path, f"{field}.waypoints[{j}].time", waypoint.time, "s",
+                              at_least=0)
+            validation.vector(path, f"{field}.waypoints[{j}].xy", waypoint.xy, 2, "m")
+        times = [w.time for w in intruder.waypoints]
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise InputError(path, f"{field}.waypoints",
+                             f"expected waypoints at increasing times, got {times}")
+        intruder.model = model_file_url(intruder.model, path.parent, path, f"{field}.model")
+        _check_model_parses(intruder.model, path, f"{field}.model")
     return plan
+
+
+def _check_model_parses(url, source, field):
+    """Parses a model file into a scratch plant, so that a file Drake cannot read
+    is blamed on the plan's field and not on the scenario's directives."""
+    plant = MultibodyPlant(0.0)  # kept alive while the parser uses it
+    parser = Parser(plant)
+    add_model_packages(parser.package_map())
+    try:
+        parser.AddModels(url=url)
+    except Exception as error:  # Drake's RuntimeError on a file it cannot parse
+        raise InputError(source, field, f"is not a model Drake can read: {first_line(error)}"
+                         ) from None
 
 
 def intruder_directives(plan):
@@ -139,9 +170,6 @@ class PlanTrajectory:
             last_end = -np.inf
             for k, motion in enumerate(robot_plan.motions):
                 where = f"{field}.motions[{k}]"
-                if motion.duration <= 0 or motion.start < 0:
-                    raise InputError(self.source, where,
-                                     "needs start >= 0 and a positive duration")
                 if motion.start < last_end:
                     raise InputError(self.source, f"{where}.start",
                                      f"starts at {motion.start} s before the previous motion ends")

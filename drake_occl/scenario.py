@@ -16,10 +16,13 @@ from pathlib import Path
 from pydrake.multibody.parsing import ModelDirective
 from pydrake.systems.sensors import CameraConfig
 
+from drake_occl import validation
 from drake_occl.errors import InputError
+from drake_occl.layout import PITCH_RANGE_DEG
 from drake_occl.model_meshes import drake_ready_model
 from drake_occl.model_packages import model_file_url, package_xml_name, resolve_model_url
-from drake_occl.yaml_files import first_line, load_typed, load_typed_data
+from drake_occl.voxel_grid import DEFAULT_MAX_VOXELS, check_voxel_budget
+from drake_occl.yaml_files import load_typed, load_typed_data, one_line
 
 # A robot pose: model instance name -> joint positions (radians, metres), in the
 # order of the instance's positions in the plant. Instances left out keep theirs.
@@ -156,7 +159,8 @@ class Scenario:
 DATA_SOURCE = "<scenario data>"
 
 
-def load_scenario(*, filename=None, data=None, defaults=None, voxel_size=None) -> Scenario:
+def load_scenario(*, filename=None, data=None, defaults=None, voxel_size=None,
+                  max_voxels=DEFAULT_MAX_VOXELS) -> Scenario:
     """Loads and checks a scenario in layers: ``defaults``, ``filename``, ``data``.
 
     ``defaults``: a Scenario to start from (``Scenario()`` if None; not modified).
@@ -165,7 +169,9 @@ def load_scenario(*, filename=None, data=None, defaults=None, voxel_size=None) -
     both; its relative paths resolve against the working directory.
     ``voxel_size`` overrides the result's ``workspace.voxel_size``. Each layer
     replaces the lists it names and merges the rest key by key. Raises
-    InputError on any problem, naming the file (or ``<scenario data>``).
+    InputError on any problem, naming the file (or ``<scenario data>``), and a
+    VoxelBudgetError when the work space would have more than ``max_voxels``
+    voxels.
     """
     scenario = copy.deepcopy(defaults) if defaults is not None else Scenario()
     source = getattr(defaults, "source", DATA_SOURCE) if defaults is not None else DATA_SOURCE
@@ -182,7 +188,7 @@ def load_scenario(*, filename=None, data=None, defaults=None, voxel_size=None) -
     scenario.source = source
     if voxel_size is not None:
         scenario.workspace.voxel_size = voxel_size
-    _check(scenario)
+    _check(scenario, max_voxels)
     return scenario
 
 
@@ -212,32 +218,35 @@ def _resolve_model_files(scenario, folder, source):
                 item.file = url
 
 
-def _check(scenario):
+def _check(scenario, max_voxels):
     """Checks the values that the schema's types alone do not constrain."""
     src = scenario.source
     ws = scenario.workspace
     _check_box(src, "workspace", ws.min, ws.max)
-    if not ws.voxel_size > 0:
-        raise InputError(src, "workspace.voxel_size", f"must be positive, got {ws.voxel_size}")
+    size = validation.number(src, "workspace.voxel_size", ws.voxel_size, "m", above=0)
+    check_voxel_budget(src, "workspace.voxel_size", ws.min, ws.max, size, max_voxels)
     for field, region in _named_entries(src, "critical_regions", scenario.critical_regions):
         _check_box(src, field, region.min, region.max)
-        if not 0.0 <= region.min_covered <= 1.0:
-            raise InputError(src, f"{field}.min_covered",
-                             f"expected a share between 0 and 1, got {region.min_covered}")
+        validation.number(src, f"{field}.min_covered", region.min_covered, at_least=0,
+                          at_most=1)
         tol = 1e-9
         for axis in range(3):
             if region.min[axis] < ws.min[axis] - tol or region.max[axis] > ws.max[axis] + tol:
                 raise InputError(
                     src, field, f"region '{region.name}' lies outside the work space "
                     f"{ws.min} - {ws.max}")
+            if region.max[axis] - region.min[axis] < size - tol:
+                raise InputError(
+                    src, field, f"region '{region.name}' is {region.max[axis] - region.min[axis]:g}"
+                    f" m thick along {'xyz'[axis]}, thinner than a voxel ({size:g} m): its "
+                    "coverage would be that of voxels mostly outside it")
     _check_camera(scenario)
     _check_placement(src, scenario.placement)
     _check_pose_scenarios(scenario)
     opt = scenario.optimizer
-    if opt.population < 2:
-        raise InputError(src, "optimizer.population", f"must be at least 2, got {opt.population}")
-    if opt.generations < 1:
-        raise InputError(src, "optimizer.generations", f"must be at least 1, got {opt.generations}")
+    validation.integer(src, "optimizer.population", opt.population, at_least=2)
+    validation.integer(src, "optimizer.generations", opt.generations, at_least=1)
+    validation.seed(src, "optimizer.seed", opt.seed)
 
 
 def _named_entries(src, list_field, entries):
@@ -252,21 +261,35 @@ def _named_entries(src, list_field, entries):
 
 
 def _check_box(src, field, lo, hi):
-    for key, value in (("min", lo), ("max", hi)):
-        if len(value) != 3:
-            raise InputError(src, f"{field}.{key}", f"expected 3 numbers [x, y, z], got {value}")
+    lo = validation.vector(src, f"{field}.min", lo, 3, "m")
+    hi = validation.vector(src, f"{field}.max", hi, 3, "m")
     if not all(a < b for a, b in zip(lo, hi)):
         raise InputError(src, field, f"min {lo} must be below max {hi} on every axis")
 
 
 def _check_camera(scenario):
+    """The sensor model: what Drake's CameraConfig checks, and a field of view
+    below 180 degrees (a pinhole camera's image plane cannot reach 180)."""
     src = scenario.source
-    try:
-        scenario.camera.MakeCameras()
-    except Exception as error:
-        raise InputError(src, "camera", first_line(error)) from None
-    down = scenario.downsample
     cam = scenario.camera
+    validation.integer(src, "camera.width", cam.width, at_least=1)
+    validation.integer(src, "camera.height", cam.height, at_least=1)
+    for key in ("x", "y"):
+        value = getattr(cam.focal, key)
+        if value is None:
+            continue
+        if isinstance(cam.focal, CameraConfig.FovDegrees):
+            validation.number(src, f"camera.focal.{key}", value, "deg", above=0, below=180)
+        else:
+            validation.number(src, f"camera.focal.{key}", value, "px", above=0)
+    validation.number(src, "camera.z_near", cam.z_near, "m", above=0)
+    validation.number(src, "camera.z_far", cam.z_far, "m", above=cam.z_near)
+    validation.number(src, "camera.fps", cam.fps, "Hz", above=0)
+    try:
+        cam.MakeCameras()
+    except Exception as error:
+        raise InputError(src, "camera", one_line(error)) from None
+    down = scenario.downsample
     if len(down) != 2 or not (0 < down[0] <= cam.width and 0 < down[1] <= cam.height):
         raise InputError(
             src, "downsample", f"expected [width, height] with 0 < width <= {cam.width} "
@@ -274,15 +297,15 @@ def _check_camera(scenario):
 
 
 def _check_placement(src, placement):
-    if placement.count < 1:
-        raise InputError(
-            src, "placement.count", f"needs at least one camera, got {placement.count}")
-    for key in ("x", "y", "pitch_deg", "yaw_deg"):
-        bounds = getattr(placement, key)
-        if len(bounds) != 2 or bounds[0] > bounds[1]:
-            raise InputError(
-                src, f"placement.{key}",
-                f"expected bounds [min, max] with min <= max, got {bounds}")
+    validation.integer(src, "placement.count", placement.count, at_least=1)
+    validation.number(src, "placement.height", placement.height, "m", above=0)
+    validation.number(src, "placement.roll_deg", placement.roll_deg, "deg")
+    validation.interval(src, "placement.x", placement.x, "m")
+    validation.interval(src, "placement.y", placement.y, "m")
+    validation.interval(src, "placement.pitch_deg", placement.pitch_deg, "deg",
+                        **PITCH_RANGE_DEG)
+    validation.interval(src, "placement.yaw_deg", placement.yaw_deg, "deg", at_least=-360,
+                        at_most=360)
 
 
 def _check_pose_scenarios(scenario):
@@ -301,9 +324,8 @@ def _check_pose_scenarios(scenario):
             if rnd.moving not in ("one", "all"):
                 raise InputError(
                     src, f"{field}.random.moving", f"expected 'one' or 'all', got '{rnd.moving}'")
-            if rnd.count < 1:
-                raise InputError(
-                    src, f"{field}.random.count", f"must be at least 1, got {rnd.count}")
+            validation.integer(src, f"{field}.random.count", rnd.count, at_least=1)
+            validation.seed(src, f"{field}.random.seed", rnd.seed)
             if rnd.hold not in scenario.named_poses and rnd.hold != "ready":
                 raise InputError(
                     src, f"{field}.random.hold", f"unknown pose name '{rnd.hold}' for the robots "

@@ -6,7 +6,51 @@ the box counts only with its part inside, so volumes sum exactly to the box's.
 Voxels are numbered in C order over (ix, iy, iz): ``index = (ix * ny + iy) * nz + iz``.
 """
 
+import math
+
 import numpy as np
+
+from drake_occl.errors import VoxelBudgetError
+
+# The most voxels a work space may have unless the caller allows more: at the
+# memory below, about 1.5 GB.
+DEFAULT_MAX_VOXELS = 10_000_000
+# Memory per voxel of the deployed detector of 6 cameras (projection, ray lists,
+# counts): 489 MB for 3.36 M voxels, tools/bench_detection.py.
+BYTES_PER_VOXEL = 150
+
+
+def voxel_counts(box_min, box_max, size) -> tuple[int, int, int]:
+    """(nx, ny, nz): ``ceil(extent / size)`` voxels per axis (finite inputs)."""
+    extent = np.asarray(box_max, dtype=np.float64) - np.asarray(box_min, dtype=np.float64)
+    # The small slack keeps 4.0 / 0.05 from becoming 81 voxels.
+    return tuple(math.ceil(e / size - 1e-9) for e in extent)
+
+
+def check_voxel_budget(source, field, box_min, box_max, size, max_voxels=DEFAULT_MAX_VOXELS):
+    """Refuses a grid of more than ``max_voxels`` voxels before anything is allocated.
+
+    Raises VoxelBudgetError naming ``source`` and ``field`` (the voxel size) with
+    the voxel count and the memory it would need.
+    """
+    counts = voxel_counts(box_min, box_max, size)
+    count = counts[0] * counts[1] * counts[2]
+    if count > max_voxels:
+        raise VoxelBudgetError(source, field, count, count * BYTES_PER_VOXEL, max_voxels,
+                               f"{size:g} m voxels make {_count(count)} voxels "
+                               f"({' x '.join(map(_count, counts))}), which need about "
+                               f"{_memory(count * BYTES_PER_VOXEL)} of memory; the limit is "
+                               f"{max_voxels:,} voxels")
+
+
+def _memory(bytes):
+    if bytes >= 10**18:
+        return f"more than 10^{len(str(bytes)) - 10} GB"
+    return f"{bytes / 1e9:,.1f} GB" if bytes >= 1e9 else f"{bytes / 1e6:,.1f} MB"
+
+
+def _count(count):
+    return f"{count:,}" if count < 10**15 else f"about 10^{len(str(count)) - 1}"
 
 
 class VoxelGrid:
@@ -27,10 +71,7 @@ class VoxelGrid:
             raise ValueError(f"voxel size must be positive, got {size}")
         if not np.all(self.max > self.min):
             raise ValueError(f"box min {self.min} must be below max {self.max}")
-        extent = self.max - self.min
-        # The small slack keeps 4.0 / 0.05 from becoming 81 voxels.
-        counts = np.ceil(extent / self.size - 1e-9).astype(int)
-        self.shape = tuple(int(n) for n in counts)
+        self.shape = voxel_counts(self.min, self.max, self.size)
         self.axes = tuple(
             self.min[k] + (np.arange(n) + 0.5) * self.size for k, n in enumerate(self.shape))
         # Per axis, the length of each voxel's part inside the box.

@@ -98,10 +98,9 @@ def test_motions_starting_together_are_all_decided(tmp_path):
 
 def test_negative_threshold_is_refused(small, capsys):
     cell, layout, plan = small
-    with pytest.raises(SystemExit) as exit_:
-        main(["simulate", str(cell), "--layout", str(layout), "--plan", str(plan),
-              "--threshold", "-1"])
-    assert exit_.value.code == 2 and "--threshold: must be 0 or more" in capsys.readouterr().err
+    assert main(["simulate", str(cell), "--layout", str(layout), "--plan", str(plan),
+                 "--threshold", "-1"]) == 2
+    assert "--threshold: must be at least 0 m3, got -1 m3" in capsys.readouterr().err
 
 
 def test_detector_in_the_simulation_gives_the_labels_of_detect(small, tmp_path):

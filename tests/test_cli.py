@@ -88,7 +88,7 @@ def test_detect_prints_a_table(capsys, write_cell, tmp_path):
 ])
 def test_bad_input_exits_2_with_one_line(capsys, write_cell, cell_yaml, tmp_path, blocks, words):
     layout = tmp_path / "layout.yaml"
-    layout.write_text("cameras: [{name: c, position: [1, 1, 2], pitch_deg: 90}]\n")
+    layout.write_text("cameras: [{name: c, position: [1, 1, 2], yaw_deg: 0, pitch_deg: 90}]\n")
     path = write_cell(cell_yaml(**blocks))
     status = main(["detect", str(path), "--layout", str(layout)])
     err = capsys.readouterr().err
@@ -106,7 +106,7 @@ def test_missing_files_and_bad_options_from_the_shell(tmp_path):
     for args, words in [
         ((tmp_path / "none.yaml", "--layout", LAYOUTS[4]), "none.yaml: no such scenario file"),
         ((CELL, "--layout", tmp_path / "none.yaml"), "none.yaml: no such layout file"),
-        ((CELL, "--layout", LAYOUTS[4], "--voxel-size", "-1"), "--voxel-size: must be positive"),
+        ((CELL, "--layout", LAYOUTS[4], "--voxel-size", "-1"), "--voxel-size: must be above 0 m"),
     ]:
         result = run(*args)
         assert result.returncode == 2, result.stderr

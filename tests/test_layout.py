@@ -34,9 +34,12 @@ def test_layout_round_trip(tmp_path):
 
 @pytest.mark.parametrize("text, field", [
     ("cameras: []\n", "cameras"),
-    ("cameras: [{name: a, position: [0, 1]}]\n", "cameras[0].position"),
-    ("cameras: [{name: a, positon: [0, 1, 2]}]\n", "cameras"),
-    ("cameras: [{name: a}, {name: a}]\n", "cameras[1].name"),
+    ("cameras: [{name: a, position: [0, 1], yaw_deg: 0, pitch_deg: 9}]\n", "cameras[0].position"),
+    ("cameras: [{name: a, positon: [0, 1, 2]}]\n", "cameras[0].positon"),
+    ("cameras: [{name: a, position: [0, 1, 2], yaw_deg: 0}]\n", "cameras[0].pitch_deg"),
+    ("cameras: [{name: a, yaw_deg: 0, pitch_deg: 9}]\n", "cameras[0].position"),
+    ("cameras: [" + "{name: a, position: [0, 1, 2], yaw_deg: 0, pitch_deg: 9}, " * 2 + "]\n",
+     "cameras[1].name"),
 ])
 def test_bad_layouts_name_the_field(tmp_path, text, field):
     path = tmp_path / "bad.yaml"

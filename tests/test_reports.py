@@ -72,7 +72,7 @@ def test_text_and_markdown_tables(files, capsys):
 def test_bad_input(files, capsys):
     cell, layouts = files
     status, _, err = run(capsys, cell, *layouts, "--random-poses", "-1")
-    assert status == 2 and "--random-poses: must be 0 or more" in err
+    assert status == 2 and "--random-poses: must be at least 0, got -1" in err
 
 
 def test_a_cell_without_robots_needs_no_random_poses(write_cell, tmp_path, capsys):

@@ -39,7 +39,7 @@ def test_voxel_size_override(load_cell):
 def test_layers_data_over_a_file_over_defaults(load_cell, cell_yaml):
     base = load_cell(cell_yaml())
     layered = load_scenario(filename=DEFAULT_CELL, defaults=base, data="""
-        workspace: {voxel_size: 0.2}
+        workspace: {voxel_size: 0.1}
         named_poses: {stretched: {arm_a: [0, 0, 0, 0, 0, 0]}}
         scenarios: [{name: ready, poses: [stretched]}]
         """)
@@ -47,7 +47,7 @@ def test_layers_data_over_a_file_over_defaults(load_cell, cell_yaml):
     # Dataclasses merge key by key: the file's work-space box, the data's voxel size.
     assert layered.workspace.min == default.workspace.min
     assert layered.workspace.max == default.workspace.max
-    assert layered.workspace.voxel_size == 0.2
+    assert layered.workspace.voxel_size == 0.1
     # Mappings merge: the defaults' poses, the file's and the data's.
     assert set(layered.named_poses) == {"reach"} | set(default.named_poses) | {"stretched"}
     # Lists are replaced by the last layer that names them.
@@ -63,21 +63,21 @@ def test_layers_data_over_a_file_over_defaults(load_cell, cell_yaml):
 def test_errors_in_data_name_the_data_and_the_field():
     with pytest.raises(InputError) as error:
         load_scenario(data="workspace: {voxel_size: -1}\n")
-    assert str(error.value).startswith("<scenario data>: workspace.voxel_size: must be positive")
+    assert str(error.value).startswith("<scenario data>: workspace.voxel_size: must be above 0 m")
 
 
 @pytest.mark.parametrize("text, field, words", [
     ("bogus: 1\n", None, "unknown"),
     ("workspace: {min: [0, 0, 0], max: [1, 1, 1], voxel_size: -0.1}\n",
-     "workspace.voxel_size", "positive"),
+     "workspace.voxel_size", "must be above 0 m, got -0.1 m"),
     ("workspace: {min: [0, 0], max: [1, 1, 1]}\n", "workspace.min", "3 numbers"),
-    ("workspace: {voxel_size: fine}\n", "workspace", "float"),
+    ("workspace: {voxel_size: fine}\n", "workspace.voxel_size", "expected a number, got 'fine'"),
     ("critical_regions: [{name: r, min: [0, 0, 0], max: [2, 1, 1]}]\n",
      "critical_regions[0]", "outside the work space"),
     ("directives: [{add_model: {name: a, file: missing.sdf}}]\n",
      "directives[0].add_model.file", "no such model file"),
     ("downsample: [1000, 87]\n", "downsample", "width"),
-    ("placement: {count: 0}\n", "placement.count", "at least one camera"),
+    ("placement: {count: 0}\n", "placement.count", "at least 1"),
     ("placement: {x: [3, 1]}\n", "placement.x", "min <= max"),
     ("scenarios: [{name: s, poses: [nowhere]}]\n", "scenarios[0].poses[0]", "unknown pose"),
     ("scenarios: [{name: s, aggregate: best, poses: [{}]}]\n", "scenarios[0].aggregate", "worst"),
@@ -93,7 +93,7 @@ def test_bad_values_name_file_and_field(write_cell, text, field, words):
     if field is not None:
         assert error.value.field == field
     else:
-        assert "bogus" in message
+        assert "bogus: unknown key" in message
 
 
 def test_missing_file(tmp_path):

@@ -1,0 +1,223 @@
+"""Bad input of every kind: each exits 2 with one line naming the file or option,
+the field and what was wrong, before any long work starts.
+
+Each row edits one of three small files (a scenario, a layout, a plan) or adds
+options, runs a command in process and checks the exit status and the words of
+the message. The unedited files pass every command used here.
+"""
+
+import re
+
+import pytest
+
+from drake_occl.cli import main
+from tests.conftest import D435, DOWNSAMPLE
+
+SCENARIO = """\
+directives:
+  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
+  - add_weld: {parent: world, child: arm::base}
+workspace: {min: [-1, -1, 0], max: [1, 1, 1.5], voxel_size: 0.1}
+critical_regions: [{name: r, min: [0.5, 0.5, 0], max: [1, 1, 0.5]}]
+placement: {count: 1, height: 2.0, roll_deg: 0, x: [-1, 1], y: [-1, 1]}
+named_poses: {ready: {arm: [0, 0, 0, 0, 1.57, 0]}}
+scenarios:
+  - name: s
+    poses: [ready]
+    random: {count: 1, moving: all, seed: 0}
+optimizer: {population: 4, generations: 1, seed: 0}
+""" + D435 + DOWNSAMPLE
+LAYOUT = "cameras:\n  - {name: c, position: [0, 0, 2], yaw_deg: 0, pitch_deg: 90, roll_deg: 0}\n"
+PLAN = """\
+duration: 3.0
+robots:
+  arm:
+    start: ready
+    motions:
+      - {name: m, start: 0.5, duration: 1.0, to: [0.5, 0, 0, 0, 1.57, 0]}
+intruders:
+  - name: worker
+    model: package://drake_occl_models/person.sdf
+    waypoints: [{time: 1.0, xy: [0.8, -0.8]}, {time: 2.0, xy: [0.8, 0.8]}]
+"""
+
+DETECT = ["detect", "{scenario}", "--layout", "{layout}"]
+SIMULATE = ["simulate", "{scenario}", "--layout", "{layout}", "--plan", "{plan}"]
+OPTIMIZE = ["optimize", "{scenario}", "--out", "{tmp}/run"]
+REPORT = ["report", "{scenario}", "--layout", "{layout}"]
+
+
+def row(command, edit=None, options=(), words=(), file=None):
+    """A case: ``edit`` = (file key, old text, new text); ``words``: what the one line
+    holds; ``file``: the key of the file it must name ('option' for an option)."""
+    return pytest.param(command, edit, list(options), list(words), file,
+                        id=" ".join(map(str, [*(edit or ())[1:], *options]))[:70])
+
+
+CASES = [
+    # Layouts: every number finite, every camera complete.
+    row(DETECT, ("layout", "position: [0, 0, 2]", "position: [.nan, 0, 2]"),
+        words=["cameras[0].position[0]: must be a finite number, got nan m"]),
+    row(DETECT, ("layout", "position: [0, 0, 2]", "position: [0, .inf, 2]"),
+        words=["cameras[0].position[1]: must be a finite number, got inf m"]),
+    row(DETECT, ("layout", "yaw_deg: 0", "yaw_deg: .inf"),
+        words=["cameras[0].yaw_deg: must be a finite number, got inf deg"]),
+    row(DETECT, ("layout", "pitch_deg: 90", "pitch_deg: .nan"), words=["cameras[0].pitch_deg"]),
+    row(DETECT, ("layout", "pitch_deg: 90", "pitch_deg: 120"),
+        words=["cameras[0].pitch_deg: must be at most 90 deg, got 120 deg"]),
+    row(DETECT, ("layout", "roll_deg: 0", "roll_deg: .nan"), words=["cameras[0].roll_deg"]),
+    row(DETECT, ("layout", "yaw_deg: 0, ", ""), words=["cameras[0].yaw_deg: missing"]),
+    row(DETECT, ("layout", "position: [0, 0, 2], ", ""), words=["cameras[0].position: missing"]),
+    row(DETECT, ("layout", LAYOUT, ""), words=["is empty"], file="layout"),
+    row(DETECT, ("layout", LAYOUT, "cameras: 5\n"),
+        words=["cameras: expected a list, got '5' (line 1)"]),
+    # Placement.
+    row(DETECT, ("scenario", "height: 2.0", "height: .nan"),
+        words=["placement.height: must be a finite number, got nan m"]),
+    row(DETECT, ("scenario", "height: 2.0", "height: -1"),
+        words=["placement.height: must be above 0 m, got -1 m"]),
+    row(DETECT, ("scenario", "x: [-1, 1]", "x: [.nan, 4.0]"), words=["placement.x[0]"]),
+    row(DETECT, ("scenario", "y: [-1, 1]", "y: [-1, .inf]"), words=["placement.y[1]"]),
+    row(DETECT, ("scenario", "roll_deg: 0", "roll_deg: .nan"), words=["placement.roll_deg"]),
+    # Work space and voxels.
+    row(DETECT, ("scenario", "voxel_size: 0.1", "voxel_size: .inf"),
+        words=["workspace.voxel_size: must be a finite number, got inf m"]),
+    row(DETECT, ("scenario", "voxel_size: 0.1", "voxel_size: fine"),
+        words=["workspace.voxel_size: expected a number, got 'fine'"]),
+    row(DETECT, options=["--voxel-size", "inf"], words=["--voxel-size", "finite"], file="option"),
+    row(DETECT, options=["--voxel-size", "0.001"],
+        words=["--voxel-size: 0.001 m voxels make 6,000,000,000 voxels (2,000 x 2,000 x 1,500)",
+               "about 900.0 GB", "--max-voxels"], file="option"),
+    row(DETECT, options=["--voxel-size", "1e-300"], words=["--voxel-size", "GB"], file="option"),
+    row(DETECT, options=["--max-voxels", "1000"],
+        words=["workspace.voxel_size: 0.1 m voxels make 6,000 voxels", "--max-voxels"]),
+    row(DETECT, ("scenario", "max: [1, 1, 1.5]", "max: [.inf, 1, 1.5]"),
+        words=["workspace.max[0]: must be a finite number"]),
+    row(DETECT, ("scenario", "{min: [-1, -1, 0]", "{min: 5"),
+        words=["workspace.min: expected a list, got '5' (line 4)"]),
+    # Critical regions.
+    row(DETECT, ("scenario", "max: [1, 1, 0.5]", "max: [1, 1, 0.05]"),
+        words=["critical_regions[0]: region 'r' is 0.05 m thick along z, thinner than a voxel"]),
+    # The camera.
+    row(DETECT, ("scenario", "{x: 80, y: 58}", "{x: 180, y: 58}"),
+        words=["camera.focal.x: must be below 180 deg, got 180 deg"]),
+    row(DETECT, ("scenario", "width: 640", "width: 0"), words=["camera.width: must be at least 1"]),
+    row(DETECT, ("scenario", "z_far: 5.0", "z_far: 5.0\n  center_x: 900"),
+        words=["camera: Invalid camera configuration:", "Center X (900) should lie in the range"]),
+    # Seeds.
+    row(DETECT, ("scenario", "seed: 0}\noptimizer", "seed: -1}\noptimizer"),
+        words=["scenarios[0].random.seed: must be at least 0, got -1"]),
+    row(DETECT, ("scenario", "generations: 1, seed: 0", "generations: 1, seed: -1"),
+        words=["optimizer.seed: must be at least 0"]),
+    row(OPTIMIZE, options=["--seed", "-1"], words=["--seed: must be at least 0, got -1"],
+        file="option"),
+    row(REPORT, options=["--seed", "-1"], words=["--seed: must be at least 0"], file="option"),
+    row(REPORT, options=["--seed", "x"], words=["--seed: expected a whole number, got 'x'"],
+        file="option"),
+    # Files that are empty, of the wrong kind or indented with tabs.
+    row(DETECT, ("scenario", SCENARIO, ""), words=["is empty: expected a mapping with the keys"]),
+    row(DETECT, ("scenario", SCENARIO, "# nothing\n"), words=["is empty"]),
+    row(DETECT, ("scenario", SCENARIO, "- a list\n"), words=["expected a mapping", "got a list"]),
+    row(DETECT, ("scenario", "workspace: {min: [-1, -1, 0], max: [1, 1, 1.5], voxel_size: 0.1}",
+                 "workspace: 5"),
+        words=["workspace: expected a mapping with the keys min, max, voxel_size, got '5' "
+               "(line 4)"]),
+    row(DETECT, ("scenario", "scenarios:\n  - name: s\n    poses: [ready]\n"
+                 "    random: {count: 1, moving: all, seed: 0}", "scenarios: r"),
+        words=["scenarios: expected a list, got 'r'"]),
+    row(DETECT, ("scenario", "named_poses: {ready: {arm: [0, 0, 0, 0, 1.57, 0]}}",
+                 "named_poses: [ready]"),
+        words=["named_poses: expected a mapping of names to values, got a list"]),
+    row(DETECT, ("scenario", "    poses: [ready]", "\tposes: [ready]"),
+        words=["line 10, column 1: a tab character; YAML indents with spaces only"]),
+    row(DETECT, ("scenario", "seed: 0}\noptimizer", "seed: 0, sed: 1}\noptimizer"),
+        words=["scenarios[0].random.sed: unknown key (expected one of count, moving, seed, hold)"]),
+    # Plans.
+    row(SIMULATE, ("plan", "duration: 1.0", "duration: .nan"),
+        words=["robots.arm.motions[0].duration: must be a finite number, got nan s"]),
+    row(SIMULATE, ("plan", "duration: 1.0", "duration: .inf"),
+        words=["robots.arm.motions[0].duration: must be a finite number"]),
+    row(SIMULATE, ("plan", "start: 0.5", "start: .nan"),
+        words=["robots.arm.motions[0].start: must be a finite number"]),
+    row(SIMULATE, ("plan", "duration: 3.0", "duration: .inf"),
+        words=["duration: must be a finite number, got inf s"]),
+    row(SIMULATE, ("plan", "to: [0.5, 0", "to: [.nan, 0"),
+        words=["robots.arm.motions[0].to[0]: must be a finite number"]),
+    row(SIMULATE, ("plan", "time: 1.0", "time: .nan"),
+        words=["intruders[0].waypoints[0].time: must be a finite number"]),
+    row(SIMULATE, ("plan", "xy: [0.8, 0.8]", "xy: [0.8, .nan]"),
+        words=["intruders[0].waypoints[1].xy[1]: must be a finite number"]),
+    row(SIMULATE, ("plan", "package://drake_occl_models/person.sdf", "notes.txt"),
+        words=["intruders[0].model: is not a model Drake can read"], file="plan"),
+    row(SIMULATE, ("plan", PLAN, ""), words=["is empty"], file="plan"),
+    # Options.
+    row(SIMULATE, options=["--margin", "inf"], words=["--margin: must be a finite number"],
+        file="option"),
+    row(SIMULATE, options=["--threshold", "nan"], words=["--threshold: must be a finite"],
+        file="option"),
+    row(SIMULATE, options=["--events", "{tmp}"], words=["--events: ", "is a folder, not a file"],
+        file="option"),
+    row(SIMULATE, options=["--html", "{tmp}/notes.txt/run.html"],
+        words=["--html: ", "notes.txt' is not a folder"], file="option"),
+    row(DETECT, options=["--map", "{tmp}/x.xyz"],
+        words=["--map: ", "x.xyz': expected a picture file ending in one of", ".png"],
+        file="option"),
+    row(OPTIMIZE[:2] + ["--out", "{tmp}/notes.txt"], words=["--out: ", "is a file, not a folder"],
+        file="option"),
+]
+
+
+@pytest.fixture
+def files(tmp_path):
+    """Writes the three files, with one edit; returns the names for the command."""
+    def write(edit):
+        texts = {"scenario": SCENARIO, "layout": LAYOUT, "plan": PLAN}
+        if edit is not None:
+            key, old, new = edit
+            assert old in texts[key], f"the row edits text that is not in the {key} file"
+            texts[key] = texts[key].replace(old, new, 1)
+        names = {"tmp": str(tmp_path)}
+        for key, text in texts.items():
+            path = tmp_path / f"{key}.yaml"
+            path.write_text(text)
+            names[key] = str(path)
+        (tmp_path / "notes.txt").write_text("not a model\n")
+        return names
+    return write
+
+
+@pytest.mark.parametrize("command, edit, options, words, file", CASES)
+def test_bad_input_exits_2_with_one_line(files, capsys, command, edit, options, words, file):
+    names = files(edit)
+    argv = [part.format(**names) for part in command + options]
+    status = main(argv)
+    out, err = capsys.readouterr()
+    assert status == 2, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    for word in words:
+        assert word in err, err
+    if file != "option":
+        assert names[file or (edit[0] if edit else "scenario")] in err, err
+    assert not re.search(r"\.tmp|mkstemp", err), err  # never a temporary file's name
+    assert out == ""  # refused before any work that prints
+
+
+def test_the_unedited_files_pass(files, capsys):
+    names = files(None)
+    status = main([p.format(**names) for p in SIMULATE + ["--margin", "0.05"]])
+    out, err = capsys.readouterr()
+    assert status in (0, 1), err
+    assert "m: CLEAR" in out or "m: WARN" in out
+
+
+def test_workers_are_capped_at_the_processors(files, capsys, monkeypatch):
+    import os
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    names = files(None)
+    status = main(["optimize", names["tmp"] + "/none.yaml", "--out", names["tmp"] + "/run",
+                   "--workers", "1000"])
+    err = capsys.readouterr().err.splitlines()
+    assert status == 2
+    assert err[0] == "drake-occl optimize: --workers 1000 capped at 2, the processors this " \
+                     "machine has"
+    assert "none.yaml: no such scenario file" in err[1]
