@@ -30,32 +30,28 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
-def _number(unit="", **bounds):
-    """An option's type: a finite number in the bounds (validation.number)."""
+def _option(convert, words, check, *args, **bounds):
+    """An option's type: ``convert`` of the text, then ``check`` (a validation function)."""
     def parse(text):
         try:
-            value = float(text)
+            value = convert(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+            raise argparse.ArgumentTypeError(f"expected {words}, got '{text}'") from None
         try:
-            return validation.number(None, None, value, unit, **bounds)
+            return check(None, None, value, *args, **bounds)
         except InputError as error:
             raise argparse.ArgumentTypeError(error.message) from None
     return parse
+
+
+def _number(unit="", **bounds):
+    """A finite number of ``unit`` in the bounds (validation.number)."""
+    return _option(float, "a number", validation.number, unit, **bounds)
 
 
 def _whole(check=validation.integer, **bounds):
-    """An option's type: a whole number passing ``check`` (validation.integer, .seed)."""
-    def parse(text):
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-        try:
-            return check(None, None, value, **bounds)
-        except InputError as error:
-            raise argparse.ArgumentTypeError(error.message) from None
-    return parse
+    """A whole number passing ``check`` (validation.integer or validation.seed)."""
+    return _option(int, "a whole number", check, **bounds)
 
 
 def _command(commands, name, run, help, layout=True, max_voxels=True):
