@@ -13,6 +13,7 @@ import dataclasses
 import typing
 from pathlib import Path
 
+import yaml
 from pydrake.multibody.parsing import ModelDirective
 from pydrake.systems.sensors import CameraConfig
 
@@ -24,9 +25,11 @@ from drake_occl.model_packages import model_file_url, package_xml_name, resolve_
 from drake_occl.voxel_grid import DEFAULT_MAX_VOXELS, check_voxel_budget
 from drake_occl.yaml_files import load_typed, load_typed_data, one_line
 
-# A robot pose: model instance name -> joint positions (radians, metres), in the
-# order of the instance's positions in the plant. Instances left out keep theirs.
-Pose = dict[str, list[float]]
+# A robot pose: model instance name -> joint positions (radians, metres), either a
+# list in the order of the instance's positions in the plant or a map of joint
+# names (the other joints at their defaults). Instances left out keep theirs.
+Pose = dict[str, list[float] | dict[str, float]]
+_YAML_MAP = "tag:yaml.org,2002:map"
 
 
 @dataclasses.dataclass
@@ -180,16 +183,43 @@ def load_scenario(*, filename=None, data=None, defaults=None, voxel_size=None,
         if not path.is_file():
             raise InputError(path, None, "no such scenario file")
         source = str(path)
-        scenario = load_typed(path, Scenario, defaults=scenario)
+        scenario = load_typed(path, Scenario, defaults=scenario, prepare=tag_joint_name_poses)
         _resolve_model_files(scenario, path.parent, source)
     if data is not None:
-        scenario = load_typed_data(data, Scenario, source, defaults=scenario)
+        scenario = load_typed_data(data, Scenario, source, defaults=scenario,
+                                   prepare=tag_joint_name_poses)
         _resolve_model_files(scenario, Path.cwd(), source)
     scenario.source = source
     if voxel_size is not None:
         scenario.workspace.voxel_size = voxel_size
     _check(scenario, max_voxels)
     return scenario
+
+
+def tag_joint_name_poses(text) -> str:
+    """The YAML text with each joint-name map of a pose tagged ``!dict``.
+
+    Drake's loader reads an untagged mapping as the first type of a Union (here
+    the list of positions); the tag, put after the instance name's colon, picks
+    the map and keeps every line where it was (error messages give lines).
+    """
+    root = yaml.compose(text)
+    if not isinstance(root, yaml.MappingNode):
+        return text
+    top = {key.value: value for key, value in root.value}
+    poses = [pose for _, pose in getattr(top.get("named_poses"), "value", [])]
+    for entry in getattr(top.get("scenarios"), "value", []):
+        for key, value in entry.value if isinstance(entry, yaml.MappingNode) else ():
+            if key.value == "poses" and isinstance(value, yaml.SequenceNode):
+                poses += value.value
+    marks = []
+    for pose in poses:
+        for key, value in pose.value if isinstance(pose, yaml.MappingNode) else ():
+            if isinstance(value, yaml.MappingNode) and value.tag == _YAML_MAP:
+                marks.append(text.index(":", key.end_mark.index) + 1)
+    for mark in sorted(marks, reverse=True):
+        text = text[:mark] + " !dict" + text[mark:]
+    return text
 
 
 def _resolve_package_xmls(scenario, folder, source):

@@ -21,7 +21,7 @@ _MAP = "tag:yaml.org,2002:map"
 _SEQ = "tag:yaml.org,2002:seq"
 
 
-def load_typed(path, schema, defaults=None):
+def load_typed(path, schema, defaults=None, prepare=None):
     """Loads the YAML file ``path`` into the dataclass ``schema`` (Drake's loader).
 
     ``defaults``: an instance of ``schema`` the file's keys are loaded over
@@ -29,6 +29,8 @@ def load_typed(path, schema, defaults=None):
     Syntax errors (a tab indenting a key, say) name the line; an empty file, a
     document that is no mapping, unknown keys and values of the wrong kind raise
     InputError naming the file, the field and its line.
+    ``prepare``: a function of the YAML text that returns the text to load (see
+    :func:`load_typed_data`).
     """
     path = Path(path)
     if not path.is_file():
@@ -37,11 +39,21 @@ def load_typed(path, schema, defaults=None):
         text = path.read_text()
     except UnicodeDecodeError:
         raise InputError(path, None, "is not a UTF-8 text file") from None
-    return load_typed_data(text, schema, path, defaults)
+    return load_typed_data(text, schema, path, defaults, prepare)
 
 
-def load_typed_data(text, schema, source, defaults=None):
-    """Loads the YAML text ``text`` like :func:`load_typed`; ``source`` names it in errors."""
+def load_typed_data(text, schema, source, defaults=None, prepare=None):
+    """Loads the YAML text ``text`` like :func:`load_typed`; ``source`` names it in errors.
+
+    ``prepare(text)`` rewrites the text first, keeping its lines (for what Drake's
+    loader cannot tell apart alone); text it cannot parse is loaded as it is, for
+    the loader's error.
+    """
+    if prepare is not None:
+        try:
+            text = prepare(text)
+        except Exception:  # malformed YAML: Drake's loader says what is wrong below
+            pass
     try:
         root = yaml.compose(text)
     except yaml.YAMLError as error:

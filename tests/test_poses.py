@@ -127,3 +127,89 @@ scenarios: [{{name: s, random: {{count: 1, seed: 0}}}}]
     with pytest.raises(InputError, match="no collision-free pose") as error:
         scenario_poses(cell, scenario)
     assert error.value.field == "scenarios[0].random"
+
+
+def test_poses_by_joint_name_keep_the_other_joints_at_their_defaults(load_cell):
+    cell, scenario = cell_and_scenario(load_cell, """
+named_poses:
+  ready: {left: [0, 0, 0.3, 0, 1.2, 0], right: [0, 0, 0.3, 0, 1.2, 0]}
+  bow: {left: {joint_1: 3.0, joint_2: 0.5}, right: [0, 0, 0.3, 0, 1.2, 0]}
+scenarios:
+  - {name: s, poses: [bow, {left: {joint_1: -0.7}, right: [0, 0, 0.3, 0, 1.2, 0]}]}
+""")
+    plant = cell.plant
+    left = plant.GetModelInstanceByName("left")
+    bow, inline = (plant.GetPositionsFromArray(left, p.q)
+                   for p in scenario_poses(cell, scenario)["s"])
+    np.testing.assert_allclose(bow, [3.0, 0.5, 0, 0, 0, 0])
+    np.testing.assert_allclose(inline, [-0.7, 0, 0, 0, 0, 0])
+
+
+@pytest.mark.parametrize("pose, field, words", [
+    ("{left: {joint_9: 0}}", "left.joint_9", "unknown joint .*'joint_1'"),
+    ("{left: {joint_5: 3.0}}", "left", "outside the limits .* of 'joint_5'"),
+])
+def test_bad_joint_names_and_values_name_the_joint(load_cell, pose, field, words):
+    cell, scenario = cell_and_scenario(load_cell, f"scenarios: [{{name: s, poses: [{pose}]}}]\n")
+    with pytest.raises(InputError, match=words) as error:
+        scenario_poses(cell, scenario)
+    assert error.value.field == f"scenarios[0].poses[0].{field}"
+
+
+def test_a_named_pose_in_collision_names_the_bodies(load_cell):
+    # Both arms stretched towards each other across 1.8 m: their flanges meet.
+    cell, scenario = cell_and_scenario(load_cell, """
+named_poses:
+  ready: {left: [0, 0, 0.3, 0, 1.2, 0], right: [0, 0, 0.3, 0, 1.2, 0]}
+  handshake: {left: [0, 1.2, -1.0, 0, 0, 0], right: [0, 1.2, -1.0, 0, 0, 0]}
+scenarios: [{name: s, poses: [ready, handshake]}]
+""")
+    with pytest.raises(InputError, match="collision: left::link_. touches right::link_") as error:
+        scenario_poses(cell, scenario)
+    assert error.value.field == "named_poses.handshake"
+    assert signed_distance_collisions(cell, PoseResolver(cell, "").named(scenario, "handshake", ""))
+
+
+def test_no_valid_pose_names_the_most_frequent_contacts(load_cell, box_model):
+    box = box_model([4.0, 4.0, 4.0])  # a fixture the arm sits inside
+    scenario = load_cell(f"""
+directives:
+  - add_model: {{name: arm, file: {ARM}}}
+  - add_weld: {{parent: world, child: arm::base}}
+  - add_model: {{name: block, file: {box}}}
+  - add_weld: {{parent: world, child: block::base}}
+scenarios: [{{name: s, random: {{count: 1, seed: 0}}}}]
+""")
+    with pytest.raises(InputError, match=r"most frequent contacts: arm::\w+ with block::base in "
+                       "100 %"):
+        scenario_poses(build_cell_diagram(scenario, []), scenario)
+
+
+SPINNER_URDF = """<?xml version="1.0"?>
+<robot name="spinner">
+  <link name="base"><visual><geometry><box size="0.2 0.2 0.2"/></geometry></visual>
+    <collision><geometry><box size="0.2 0.2 0.2"/></geometry></collision></link>
+  <link name="arm">
+    <inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>
+    </inertial>
+    <visual><origin xyz="0.3 0 0"/><geometry><box size="0.5 0.05 0.05"/></geometry></visual>
+    <collision><origin xyz="0.3 0 0"/><geometry><box size="0.5 0.05 0.05"/></geometry>
+    </collision></link>
+  <joint name="spin" type="continuous"><parent link="base"/><child link="arm"/>
+    <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/></joint>
+</robot>
+"""
+
+
+def test_a_continuous_joint_is_a_robot_sampled_in_a_full_turn(load_cell, tmp_path):
+    (tmp_path / "spinner.urdf").write_text(SPINNER_URDF)
+    scenario = load_cell(f"""
+directives:
+  - add_model: {{name: spinner, file: {(tmp_path / "spinner.urdf").as_uri()}}}
+  - add_weld: {{parent: world, child: spinner::base, X_PC: {{translation: [0, 0, 0.1]}}}}
+scenarios: [{{name: s, random: {{count: 40, seed: 3}}}}]
+""")
+    cell = build_cell_diagram(scenario, [])
+    assert cell.robots == ["spinner"]
+    angles = np.array([p.q[0] for p in scenario_poses(cell, scenario)["s"]])
+    assert np.all(np.abs(angles) <= np.pi) and angles.min() < -2.5 and angles.max() > 2.5
