@@ -155,9 +155,9 @@ def _detect(args):
 
     if args.map:
         _check_picture("--map", args.map)
+    layout = load_layout(args.layout)  # the small file first
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
-    layout = load_layout(args.layout)
     evaluator = LayoutEvaluator(scenario, len(layout.cameras))
     results = evaluator.evaluate_layout(layout, keep_labels=bool(args.map))
     if args.map:
@@ -246,10 +246,9 @@ def _simulate(args):
 
     for option, path in (("--events", args.events), ("--html", args.html)):
         _check_output(option, path)
+    layout, plan = load_layout(args.layout), load_plan(args.plan)  # the small files first
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
-    layout = load_layout(args.layout)
-    plan = load_plan(args.plan)
     show = args.meshcat or args.html
     meshcat = _start_meshcat() if show else None
     simulation = CellSimulation(scenario, layout, plan, args.plan, args.margin, args.threshold,
@@ -281,9 +280,9 @@ def _inspect(args):
     from drake_occl.scenario import load_scenario
 
     _check_output("--html", args.html)
+    layout = load_layout(args.layout)  # the small file first
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
-    layout = load_layout(args.layout)
     evaluator = LayoutEvaluator(scenario, len(layout.cameras))
     if args.pose is None:
         pose_sets = [(s.name, evaluator.poses[s.name]) for s in scenario.scenarios]

@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 
+from drake_occl.errors import InputError
 from drake_occl.occlusion_kernel import COVERED, OCCLUDED, OUT_OF_SIGHT
 
 
@@ -62,6 +63,20 @@ class CoverageCalculator:
     def region_voxels(self):
         """(name, (K,) int64 voxel indices) of each critical region."""
         return [(name, indices) for name, indices, *_ in self._regions]
+
+    def check_free_space(self, occupied, pose, source):
+        """Refuses a critical region that solid geometry fills entirely in a pose.
+
+        ``occupied``: per region a (K,) bool mask over region_voxels(), as for
+        stats(). Such a region has no free space whose coverage could be
+        measured (a region inside a fixture, say): its covered share would be
+        0 / 0, not 100 %. Raises InputError naming ``source`` and the region.
+        """
+        for k, (name, *_) in enumerate(self._regions):
+            if np.all(occupied[k]):
+                raise InputError(source, f"critical_regions[{k}]", f"region '{name}' lies inside "
+                                 f"solid geometry in pose '{pose}' (every voxel centre in it is "
+                                 "inside a model): it has no free space to cover")
 
     def stats(self, labels, occupied=None) -> CoverageStats:
         """``labels``: (grid.count,) uint8; ``occupied``: None, or per region a (K,)

@@ -113,8 +113,9 @@ class LayoutEvaluator:
             pose_sets = self.pose_sets()
 
         def pose_result(pose):
-            labels = self.labels(classifier, pose.q)
-            return PoseResult(pose.name, self.coverage.stats(labels, self.occupied(pose.q)),
+            labels, occupied = self.labels(classifier, pose.q), self.occupied(pose.q)
+            self.coverage.check_free_space(occupied, pose.name, self.scenario.source)
+            return PoseResult(pose.name, self.coverage.stats(labels, occupied),
                               labels if keep_labels else None)
         return [ScenarioResult(name, aggregate, [pose_result(pose) for pose in poses])
                 for name, aggregate, poses in pose_sets]

@@ -8,6 +8,7 @@ and what kind of value the schema expects there.
 """
 
 import dataclasses
+import re
 import types
 import typing
 from pathlib import Path
@@ -116,7 +117,14 @@ def _describe(node):
         return "a mapping"
     if node.tag == _SEQ:
         return "a list"
+    if node.tag == "tag:yaml.org,2002:null" or node.value == "":
+        return "nothing"
     return f"'{node.value}'"
+
+
+# Drake's words for a value of the wrong type, and ours for what it expected.
+_DRAKE_TYPE_ERROR = re.compile(r"Expected a <class '(\w+)'> value")
+_KINDS = {"float": "a number", "int": "a whole number", "str": "a text", "bool": "true or false"}
 
 
 def _alternatives(hint):
@@ -182,6 +190,9 @@ def _locate(node, hint, field, probe, error):
 
 def _leaf_message(error, node):
     message = first_line(error)
+    expected = _DRAKE_TYPE_ERROR.match(message)
+    if expected and expected.group(1) in _KINDS:
+        return f"expected {_KINDS[expected.group(1)]}, got {_describe(node)}"
     if isinstance(error, ValueError) and isinstance(node, yaml.ScalarNode):
         if "int()" in message:
             return f"expected a whole number, got '{node.value}'"

@@ -221,3 +221,18 @@ def test_workers_are_capped_at_the_processors(files, capsys, monkeypatch):
     assert err[0] == "drake-occl optimize: --workers 1000 capped at 2, the processors this " \
                      "machine has"
     assert "none.yaml: no such scenario file" in err[1]
+
+
+def test_a_critical_region_inside_solid_geometry_is_refused(files, box_model, capsys):
+    # A 0.6 m box welded with its centre at (0.75, 0.75, 0.3) holds the whole
+    # region [0.5, 1] x [0.5, 1] x [0, 0.5]: nothing in the region can be seen.
+    box = box_model([0.6, 0.6, 0.6])
+    names = files(("scenario", "  - add_weld: {parent: world, child: arm::base}\n",
+                   "  - add_weld: {parent: world, child: arm::base}\n"
+                   f"  - add_model: {{name: block, file: {box}}}\n"
+                   "  - add_weld: {parent: world, child: block::base, "
+                   "X_PC: {translation: [0.75, 0.75, 0.3]}}\n"))
+    assert main([p.format(**names) for p in DETECT]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and names["scenario"] in err
+    assert "critical_regions[0]: region 'r' lies inside solid geometry in pose 'ready'" in err

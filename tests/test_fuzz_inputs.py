@@ -1,0 +1,110 @@
+"""Mutated scenario, layout and plan files: every one ends in exit status 0, 1 or 2
+with at most one line on stderr and no traceback, and a results folder that
+existed before is left byte for byte as it was.
+
+A seeded generator mutates the small files of test_bad_inputs (numbers replaced
+by NaN, infinities, strings, lists; lines dropped, doubled, swapped or tab
+indented; keys misspelt; files cut short) and runs, in process, commands that
+stop soon after loading: ``optimize`` into the existing results folder (refused,
+as it holds a run), and ``detect`` / ``simulate`` with ``--max-voxels 1`` (the
+layout and plan load first; a valid one then stops at the voxel budget).
+"""
+
+import random
+import re
+from pathlib import Path
+
+import pytest
+
+from drake_occl.cli import main
+from tests.test_bad_inputs import LAYOUT, PLAN, SCENARIO
+
+# How many mutations CI runs in `make test`; the slow test runs many more.
+MUTATIONS = 300
+NUMBER = re.compile(r"(?<![\w.])-?\d+(\.\d+)?(?![\w.])")
+KEY = re.compile(r"\b([a-z_]+):")
+VALUES = [".nan", ".inf", "-.inf", "-1", "0", "1e300", "-1e-300", "1e400", "99999999999999999999",
+          "x", "'3'", "[1, 2]", "{a: 1}", "", "null", "true", "-0.0", "0.5", "7", "!Rpy {deg: 1}"]
+
+
+def mutate(text, rng):
+    """One to three random edits of a YAML text."""
+    for _ in range(rng.randint(1, 3)):
+        lines = text.splitlines(keepends=True) or [""]
+        kind = rng.randrange(8)
+        numbers = list(NUMBER.finditer(text))
+        keys = list(KEY.finditer(text))
+        if kind <= 2 and numbers:
+            match = rng.choice(numbers)
+            value = rng.choice(VALUES) if kind < 2 else repr(rng.uniform(-10, 10))
+            text = text[:match.start()] + value + text[match.end():]
+        elif kind == 3 and keys:
+            match = rng.choice(keys)
+            text = text[:match.start(1)] + match.group(1)[::-1] + text[match.end(1):]
+        elif kind == 4:
+            del lines[rng.randrange(len(lines))]
+            text = "".join(lines)
+        elif kind == 5:
+            i = rng.randrange(len(lines))
+            lines.insert(i, lines[i] if rng.random() < 0.5 else "\t" + lines[i])
+            text = "".join(lines)
+        elif kind == 6:
+            i, j = rng.randrange(len(lines)), rng.randrange(len(lines))
+            lines[i], lines[j] = lines[j], lines[i]
+            text = "".join(lines)
+        else:
+            text = text[:rng.randrange(len(text) + 1)]
+    return text
+
+
+def snapshot(folder):
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(Path(folder).rglob("*"))
+            if p.is_file()}
+
+
+@pytest.fixture
+def results(tmp_path):
+    """A folder holding a run's files, which no mutation may change."""
+    folder = tmp_path / "results"
+    (folder / "solutions").mkdir(parents=True)
+    (folder / "pareto.json").write_text('{"solutions": [{"file": "solutions/000.yaml"}]}\n')
+    (folder / "solutions" / "000.yaml").write_text(LAYOUT)
+    (folder / "history.csv").write_text("generation,evaluations\n1,4\n")
+    return folder
+
+
+def run_mutations(count, seed, tmp_path, results, capsys):
+    rng = random.Random(seed)
+    before = snapshot(results)
+    base = {"scenario": SCENARIO, "layout": LAYOUT, "plan": PLAN}
+    paths = {key: tmp_path / f"{key}.yaml" for key in base}
+    statuses = {}
+    for k in range(count):
+        target = ("scenario", "layout", "plan")[k % 3]
+        texts = dict(base, **{target: mutate(base[target], rng)})
+        for key, path in paths.items():
+            path.write_text(texts[key])
+        files = {key: str(path) for key, path in paths.items()}
+        argv = {"scenario": ["optimize", files["scenario"], "--out", str(results)],
+                "layout": ["detect", files["scenario"], "--layout", files["layout"],
+                           "--max-voxels", "1"],
+                "plan": ["simulate", files["scenario"], "--layout", files["layout"], "--plan",
+                         files["plan"], "--max-voxels", "1"]}[target]
+        status = main(argv)
+        out, err = capsys.readouterr()
+        context = f"mutation {k} of the {target} file:\n{texts[target]}\nstderr: {err}"
+        assert status in (0, 1, 2), context
+        assert err.count("\n") <= 1 and "Traceback" not in err, context
+        statuses[status] = statuses.get(status, 0) + 1
+    assert snapshot(results) == before
+    return statuses
+
+
+def test_mutated_files_end_in_0_1_or_2_and_leave_results_alone(tmp_path, results, capsys):
+    statuses = run_mutations(MUTATIONS, 0, tmp_path, results, capsys)
+    assert sum(statuses.values()) == MUTATIONS
+
+
+@pytest.mark.slow
+def test_many_more_mutations(tmp_path, results, capsys):
+    run_mutations(3000, 1, tmp_path, results, capsys)
