@@ -144,7 +144,36 @@ def _parser():
                          help="save the scene as one static HTML page and exit")
     inspect.add_argument("--serve", action="store_true",
                          help="with --html, keep serving after saving")
+
+    robot = commands.add_parser(
+        "import-robot", help="turn a vendor URDF into a Drake-ready package: meshes converted, "
+        "self-collisions filtered")
+    robot.add_argument("urdf", help="the robot's URDF")
+    robot.add_argument("--out", required=True, help="folder of the new package")
+    robot.add_argument("--name", help="package and file name (default: the robot's name)")
+    robot.add_argument("--max-triangles", type=_whole(at_least=4), metavar="N",
+                       help="decimate each visual mesh to at most N triangles")
+    robot.add_argument("--srdf", metavar="FILE",
+                       help="a MoveIt SRDF whose disable_collisions pairs are filtered too")
+    robot.add_argument("--mesh-format", choices=["obj", "gltf"], default="obj",
+                       help="format of the converted meshes (default obj)")
+    _package_option(robot)
+    robot.set_defaults(run=_import_robot)
     return parser
+
+
+def _import_robot(args):
+    from drake_occl.robot_import import import_robot, import_summary, scenario_lines
+
+    if args.srdf is not None and not Path(args.srdf).is_file():
+        raise InputError("--srdf", None, f"no such file '{args.srdf}'")
+    if not Path(args.urdf).is_file():
+        raise InputError(args.urdf, None, "no such URDF file")
+    robot = import_robot(args.urdf, args.out, args.name, args.max_triangles, args.srdf,
+                         args.mesh_format)
+    print(import_summary(robot), file=sys.stderr)
+    print(scenario_lines(robot, robot.package_xml))
+    return 0
 
 
 def _detect(args):

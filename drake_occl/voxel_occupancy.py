@@ -91,22 +91,25 @@ def _shape_extent(shape):
         centre = (vertices.min(axis=0) + vertices.max(axis=0)) / 2
         return ("hull", (normals, offsets), centre,
                 float(np.linalg.norm(vertices - centre, axis=1).max()))
-    if isinstance(shape, Box):
-        half = np.array([shape.width(), shape.depth(), shape.height()]) / 2
-        kind = "box"
-    elif isinstance(shape, Sphere):
-        half, kind = np.full(3, shape.radius()), "sphere"
-    elif isinstance(shape, Cylinder):
-        half = np.array([shape.radius(), shape.radius(), shape.length() / 2])
-        kind = "cylinder"
-    elif isinstance(shape, Capsule):
-        half = np.array([shape.radius(), shape.radius(), shape.length() / 2 + shape.radius()])
-        kind = "capsule"
-    elif isinstance(shape, Ellipsoid):
-        half, kind = np.array([shape.a(), shape.b(), shape.c()]), "box"
-    else:
-        raise TypeError(f"no voxel occupancy for a {type(shape).__name__}")
+    kind, half = primitive_extent(shape)
     return kind, half, np.zeros(3), float(np.linalg.norm(half))
+
+
+def primitive_extent(shape):
+    """(kind, half sizes (3,)) of a primitive shape: its own kind (a sphere's half
+    sizes are its radius), except that an ellipsoid counts as its box."""
+    if isinstance(shape, Box):
+        return "box", np.array([shape.width(), shape.depth(), shape.height()]) / 2
+    if isinstance(shape, Sphere):
+        return "sphere", np.full(3, shape.radius())
+    if isinstance(shape, Cylinder):
+        return "cylinder", np.array([shape.radius(), shape.radius(), shape.length() / 2])
+    if isinstance(shape, Capsule):
+        return "capsule", np.array([shape.radius(), shape.radius(),
+                                    shape.length() / 2 + shape.radius()])
+    if isinstance(shape, Ellipsoid):
+        return "box", np.array([shape.a(), shape.b(), shape.c()])
+    raise TypeError(f"no voxel occupancy for a {type(shape).__name__}")
 
 
 def _distance(kind, half, p):
