@@ -1,12 +1,16 @@
-"""The work cell as a Drake Diagram: plant, scene graph and depth cameras.
+"""The work cell in a Drake Diagram: plant, scene graph and depth cameras.
 
-:func:`build_cell_diagram` adds the scenario's directives to a
-``MultibodyPlant``, one ``RgbdSensor`` per camera (rendered by
+:func:`add_cell` adds a scenario's cell to a ``DiagramBuilder``: its directives
+in a ``MultibodyPlant``, one ``RgbdSensor`` per camera (rendered by
 ``RenderEngineVtk``, sensor model from the scenario's ``CameraConfig``) and a
-collision-only floor slab for pose checks. The diagram is built once per
-process: cameras are moved with ``RgbdSensor.SetX_PB`` and robots posed through
-the plant's positions, both in a context (:class:`CellDiagram`).
+collision-only floor slab for pose checks. :func:`build_cell_diagram` builds
+the evaluator's renderer on it: one diagram per process, cameras moved with
+``RgbdSensor.SetX_PB`` and robots posed through the plant's positions, both in
+a context (:class:`CellDiagram`). The deployed cell (``station``) adds a
+detector to a kinematic cell (docs/design.md, section 2).
 """
+
+import dataclasses
 
 import numpy as np
 from pydrake.geometry import (
@@ -42,83 +46,116 @@ FLOOR_EXTENT = 200.0
 FLOOR_THICKNESS = 1.0
 
 
-class CellDiagram:
-    """A built cell: the Diagram and handles on its plant, scene graph and sensors.
+@dataclasses.dataclass
+class CellSystems:
+    """What :func:`add_cell` put into a builder.
 
     Attributes:
-        diagram, plant, scene_graph: the Drake systems.
-        sensors: the ``RgbdSensor`` of each camera, in order.
-        camera_names: their names (also the sensors' system names).
+        scenario: the Scenario it was made from.
+        plant, scene_graph: the Drake systems (named ``plant``, ``scene_graph``; a
+            kinematic cell's plant is not in the diagram).
+        sensors: the ``RgbdSensor`` of each camera, in order, named after it.
+        camera_names: their names.
         camera_model: the DepthCameraModel at detection resolution.
         robots: names of the model instances that are robots: positions, all within
             finite joint limits (a free-floating intruder is not one).
         positions_input: in a kinematic cell, the input port of the plant's
             positions that pose the geometry (None otherwise).
+        X_BD: the pose of each sensor's depth frame D in its body frame B.
     """
 
-    def __init__(self, scenario, camera_names, builder=None, extra_directives=(),
-                 kinematic=False):
-        """Adds the cell to ``builder`` (a new one if None) and builds it unless given.
+    scenario: object
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    sensors: list
+    camera_names: list
+    camera_model: DepthCameraModel
+    robots: list
+    positions_input: object
+    X_BD: RigidTransform
 
-        With a ``builder`` passed in, the caller adds systems of its own and
-        builds; :meth:`finish` then records the diagram. ``extra_directives`` add
-        models beyond the scenario's (intruders). A ``kinematic`` cell has no
-        dynamics: the plant's positions come in through ``positions_input``
-        (``MultibodyPositionToGeometryPose``) instead of the plant's context.
-        """
-        owns_builder = builder is None
-        builder = builder or DiagramBuilder()
-        self.scenario = scenario
-        self.positions_input = None
-        if kinematic:
-            self.scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
-            self.plant = MultibodyPlant(0.0)
-            self.plant.RegisterAsSourceForSceneGraph(self.scene_graph)
-        else:
-            self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-        parser = Parser(self.plant)
-        add_model_packages(parser.package_map(), scenario.package_xmls)
-        try:
-            ProcessModelDirectives(
-                ModelDirectives(directives=[*scenario.directives, *extra_directives]),
-                self.plant, parser)
-        except Exception as error:
-            raise InputError(scenario.source, "directives", first_line(error)) from None
-        # A slab rather than a HalfSpace: Drake warns about half spaces at registration.
-        self.plant.RegisterCollisionGeometry(
-            self.plant.world_body(), RigidTransform([0, 0, -FLOOR_THICKNESS / 2]),
-            Box(FLOOR_EXTENT, FLOOR_EXTENT, FLOOR_THICKNESS), "floor", CoulombFriction())
-        self.plant.Finalize()
-        check_visible_geometry(self.plant, self.scene_graph.model_inspector(), scenario.source)
-        if kinematic:
-            to_pose = builder.AddNamedSystem("to_pose", MultibodyPositionToGeometryPose(self.plant))
-            builder.Connect(to_pose.get_output_port(),
-                            self.scene_graph.get_source_pose_port(self.plant.get_source_id()))
-            self.positions_input = to_pose.get_input_port()
+    def set_default_camera_poses(self, X_WDs):
+        """Mounts the cameras for good: each new context starts with these poses."""
+        for sensor, X_WD in zip(self.sensors, X_WDs, strict=True):
+            sensor.set_default_X_PB(X_WD @ self.X_BD.inverse())
 
-        self.camera_model = DepthCameraModel.from_camera_config(
-            scenario.camera, scenario.downsample)
-        _, depth_camera = scenario.camera.MakeCameras()
+
+def add_cell(builder, scenario, camera_names, *, extra_directives=(), kinematic=False,
+             ) -> CellSystems:
+    """Adds a scenario's cell with one depth camera per name to ``builder``.
+
+    ``extra_directives`` add models beyond the scenario's (intruders). A
+    ``kinematic`` cell has no dynamics: the plant's positions come in through
+    ``positions_input`` (``MultibodyPositionToGeometryPose``) instead of the
+    plant's context.
+    """
+    if kinematic:
+        # The plant stays out of the diagram: it has no dynamics to integrate here,
+        # only the geometry that to_pose poses from the positions.
+        scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+        plant = MultibodyPlant(0.0)
+        plant.RegisterAsSourceForSceneGraph(scene_graph)
+    else:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    parser = Parser(plant)
+    add_model_packages(parser.package_map(), scenario.package_xmls)
+    try:
+        ProcessModelDirectives(
+            ModelDirectives(directives=[*scenario.directives, *extra_directives]), plant, parser)
+    except Exception as error:
+        raise InputError(scenario.source, "directives", first_line(error)) from None
+    # A slab rather than a HalfSpace: Drake warns about half spaces at registration.
+    plant.RegisterCollisionGeometry(
+        plant.world_body(), RigidTransform([0, 0, -FLOOR_THICKNESS / 2]),
+        Box(FLOOR_EXTENT, FLOOR_EXTENT, FLOOR_THICKNESS), "floor", CoulombFriction())
+    plant.Finalize()
+    check_visible_geometry(plant, scene_graph.model_inspector(), scenario.source)
+    positions_input = None
+    if kinematic:
+        to_pose = builder.AddNamedSystem("to_pose", MultibodyPositionToGeometryPose(plant))
+        builder.Connect(to_pose.get_output_port(),
+                        scene_graph.get_source_pose_port(plant.get_source_id()))
+        positions_input = to_pose.get_input_port()
+
+    _, depth_camera = scenario.camera.MakeCameras()
+    sensors = []
+    if camera_names:
         renderer = depth_camera.core().renderer_name()
-        if not self.scene_graph.HasRenderer(renderer):
-            self.scene_graph.AddRenderer(renderer, _make_vtk_engine(scenario))
-        self._X_BD = scenario.camera.X_BD.GetDeterministicValue()
-        self.camera_names = list(camera_names)
-        self.sensors = []
-        for name in self.camera_names:
-            sensor = builder.AddNamedSystem(
-                name, RgbdSensor(self.scene_graph.world_frame_id(), RigidTransform(), depth_camera))
-            builder.Connect(self.scene_graph.get_query_output_port(),
-                            sensor.query_object_input_port())
-            self.sensors.append(sensor)
-        self.robots = robot_names(self.plant)
-        self.diagram = None
-        if owns_builder:
-            self.finish(builder.Build())
+        if not scene_graph.HasRenderer(renderer):
+            scene_graph.AddRenderer(renderer, _make_vtk_engine(scenario))
+    for name in camera_names:
+        sensor = builder.AddNamedSystem(
+            name, RgbdSensor(scene_graph.world_frame_id(), RigidTransform(), depth_camera))
+        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        sensors.append(sensor)
+    return CellSystems(
+        scenario=scenario, plant=plant, scene_graph=scene_graph, sensors=sensors,
+        camera_names=list(camera_names),
+        camera_model=DepthCameraModel.from_camera_config(scenario.camera, scenario.downsample),
+        robots=robot_names(plant), positions_input=positions_input,
+        X_BD=scenario.camera.X_BD.GetDeterministicValue())
 
-    def finish(self, diagram):
-        """Records the built diagram (for a builder the caller owned)."""
+
+class CellDiagram:
+    """A built cell diagram and the systems in it (the attributes of CellSystems).
+
+    Attributes:
+        diagram: the built Diagram.
+        plant, scene_graph, sensors, camera_names, camera_model, robots, scenario:
+            as in CellSystems.
+    """
+
+    def __init__(self, cell, diagram):
+        """``cell``: the CellSystems that ``diagram`` was built with."""
+        self.cell = cell
         self.diagram = diagram
+        self.scenario = cell.scenario
+        self.plant = cell.plant
+        self.scene_graph = cell.scene_graph
+        self.sensors = cell.sensors
+        self.camera_names = cell.camera_names
+        self.camera_model = cell.camera_model
+        self.robots = cell.robots
 
     def create_context(self):
         """A new root context of the diagram, robots at their default positions."""
@@ -133,12 +170,7 @@ class CellDiagram:
             raise ValueError(f"expected {len(self.sensors)} camera poses, got {len(X_WDs)}")
         for sensor, X_WD in zip(self.sensors, X_WDs):
             sensor.SetX_PB(sensor.GetMyMutableContextFromRoot(context),
-                           X_WD @ self._X_BD.inverse())
-
-    def set_default_camera_poses(self, X_WDs):
-        """Mounts the cameras for good: each new context starts with these poses."""
-        for sensor, X_WD in zip(self.sensors, X_WDs, strict=True):
-            sensor.set_default_X_PB(X_WD @ self._X_BD.inverse())
+                           X_WD @ self.cell.X_BD.inverse())
 
     def set_positions(self, context, q):
         """Poses every robot: ``q`` is the plant's full position vector."""
@@ -156,12 +188,12 @@ class CellDiagram:
                 for i in range(len(self.sensors))]
 
 
-def build_cell_diagram(scenario, camera_names, builder=None, **options) -> CellDiagram:
-    """Builds the Diagram of a scenario's cell with one depth camera per name.
-
-    See CellDiagram for passing a ``builder`` of the caller's own and ``options``.
-    """
-    return CellDiagram(scenario, camera_names, builder, **options)
+def build_cell_diagram(scenario, camera_names) -> CellDiagram:
+    """The built Diagram of a scenario's cell with one depth camera per name, whose
+    robots are posed in the plant's context (the evaluator's renderer)."""
+    builder = DiagramBuilder()
+    cell = add_cell(builder, scenario, camera_names)
+    return CellDiagram(cell, builder.Build())
 
 
 def check_visible_geometry(plant, inspector, source):

@@ -134,6 +134,8 @@ def _parser():
     simulate.add_argument("--meshcat", action="store_true",
                           help="show the run in meshcat (address printed) and keep serving")
     simulate.add_argument("--html", metavar="FILE", help="save the run as a static HTML page")
+    simulate.add_argument("--graphviz", metavar="FILE",
+                          help="write the simulation's Diagram as Graphviz dot")
 
     inspect = _command(commands, "inspect", _inspect,
                        "show the cell, the cameras and the hidden space in meshcat")
@@ -267,13 +269,17 @@ def _report(args):
 
 
 def _simulate(args):
+    import contextlib
+
     from drake_occl.atomic_files import write_atomic
     from drake_occl.cell_simulation import CellSimulation
     from drake_occl.layout import load_layout
+    from drake_occl.meshcat_view import recording, show_simulation
     from drake_occl.plan import load_plan
     from drake_occl.scenario import load_scenario
 
-    for option, path in (("--events", args.events), ("--html", args.html)):
+    for option, path in (("--events", args.events), ("--html", args.html),
+                         ("--graphviz", args.graphviz)):
         _check_output(option, path)
     layout, plan = load_layout(args.layout), load_plan(args.plan)  # the small files first
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
@@ -282,6 +288,8 @@ def _simulate(args):
     meshcat = _start_meshcat() if show else None
     simulation = CellSimulation(scenario, layout, plan, args.plan, args.margin, args.threshold,
                                 meshcat=meshcat, keep_frames=bool(show))
+    if args.graphviz:
+        write_atomic(args.graphviz, simulation.diagram.GetGraphvizString())
 
     def report(decision):
         print(f"t={decision.time:6.2f} s  {decision.robot} {decision.motion}: "
@@ -289,43 +297,42 @@ def _simulate(args):
               f"out of sight {decision.out_of_sight_m3:.4f} m3 of {decision.swept_m3:.3f} m3 "
               f"swept" + "".join(f"; {name}: {v['occluded_m3'] + v['out_of_sight_m3']:.4f} m3 "
                                  "hidden" for name, v in decision.regions.items()))
-    if simulation.visualizer is not None:
-        simulation.visualizer.StartRecording()
-    decisions = simulation.run(on_decision=report)
+    with recording(simulation.station) if show else contextlib.nullcontext():
+        decisions = simulation.run(on_decision=report)
+        if show:
+            show_simulation(meshcat, simulation, layout, scenario)
     if args.events:
         write_atomic(args.events, "".join(json.dumps(d.as_dict()) + "\n" for d in decisions))
     if show:
-        from drake_occl.meshcat_view import show_simulation
-        show_simulation(meshcat, simulation, layout, scenario)
         _finish_meshcat(meshcat, args.html, serve=args.meshcat)
     return 1 if any(d.decision == "warn" for d in decisions) else 0
 
 
 def _inspect(args):
-    from drake_occl.evaluation import LayoutEvaluator
+    from drake_occl.cell_diagram import build_cell_diagram
     from drake_occl.layout import load_layout
     from drake_occl.meshcat_view import show_poses
-    from drake_occl.poses import PoseResolver
+    from drake_occl.poses import LabeledPose, PoseResolver, scenario_poses
     from drake_occl.scenario import load_scenario
 
     _check_output("--html", args.html)
     layout = load_layout(args.layout)  # the small file first
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
-    evaluator = LayoutEvaluator(scenario, len(layout.cameras))
+    cell = build_cell_diagram(scenario, [])
+    poses = scenario_poses(cell, scenario)
     if args.pose is None:
-        pose_sets = [(s.name, evaluator.poses[s.name]) for s in scenario.scenarios]
-    elif args.pose in evaluator.poses:
-        pose_sets = [(args.pose, evaluator.poses[args.pose])]
+        pose_sets = [(s.name, poses[s.name]) for s in scenario.scenarios]
+    elif args.pose in poses:
+        pose_sets = [(args.pose, poses[args.pose])]
     elif args.pose in scenario.named_poses:
-        from drake_occl.poses import LabeledPose
-        q = PoseResolver(evaluator.cell, scenario.source).named(scenario, args.pose, "--pose")
+        q = PoseResolver(cell, scenario.source).named(scenario, args.pose, "--pose")
         pose_sets = [("pose", [LabeledPose(args.pose, q)])]
     else:
         raise InputError("--pose", None, f"'{args.pose}' is neither a named pose "
-                         f"{sorted(scenario.named_poses)} nor a scenario {sorted(evaluator.poses)}")
+                         f"{sorted(scenario.named_poses)} nor a scenario {sorted(poses)}")
     meshcat = _start_meshcat()
-    points = show_poses(meshcat, evaluator, layout, pose_sets, args.show_covered)
+    points = show_poses(meshcat, scenario, layout, pose_sets, args.show_covered)
     print(f"{sum(len(p) for _, p in pose_sets)} poses, {points} voxels drawn as point clouds",
           file=sys.stderr)
     _finish_meshcat(meshcat, args.html, serve=args.serve or not args.html)

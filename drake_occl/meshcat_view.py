@@ -10,20 +10,15 @@ asked), and for a simulation ``/guard/<motion>`` (the swept volume: red when the
 guard warned, green when clear). One frame of voxels is visible at a time.
 """
 
-import numpy as np
-from pydrake.geometry import (
-    Meshcat,
-    MeshcatParams,
-    MeshcatVisualizer,
-    MeshcatVisualizerParams,
-    Rgba,
-)
-from pydrake.perception import BaseField, Fields, PointCloud
-from pydrake.systems.framework import DiagramBuilder
+import contextlib
 
-from drake_occl.cell_diagram import build_cell_diagram
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatParams, Rgba
+from pydrake.perception import BaseField, Fields, PointCloud
+
 from drake_occl.layout import camera_transform
 from drake_occl.occlusion_kernel import COVERED, OCCLUDED, OUT_OF_SIGHT
+from drake_occl.station import make_occlusion_cell
 
 COLOURS = {OCCLUDED: ("occluded", (1.0, 0.0, 1.0)), OUT_OF_SIGHT: ("out_of_sight", (0.5, 0.5, 0.5)),
            COVERED: ("covered", (0.1, 0.8, 0.2))}
@@ -44,10 +39,17 @@ def look_at_workspace(meshcat, grid):
     meshcat.SetCameraPose(eye, centre)
 
 
-def add_visualizer(builder, scene_graph, meshcat):
-    """The cell's illustration geometry under ``/cell``."""
-    return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
-                                          MeshcatVisualizerParams(prefix="cell"))
+@contextlib.contextmanager
+def recording(diagram):
+    """Records what the diagram's ``meshcat_visualizer`` shows while the block runs,
+    then publishes the recording as meshcat's animation."""
+    visualizer = diagram.GetSubsystemByName("meshcat_visualizer")
+    visualizer.StartRecording()
+    try:
+        yield
+    finally:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
 
 
 def draw_cameras(meshcat, layout, camera_model, length=0.6):
@@ -113,42 +115,38 @@ def animate_frames(meshcat, paths, times):
             meshcat.SetProperty(path, "visible", j == k, time)
 
 
-def show_poses(meshcat, evaluator, layout, pose_sets, show_covered=False):
+def show_poses(meshcat, scenario, layout, pose_sets, show_covered=False):
     """The cell, cameras, regions and the voxels of each pose, one pose per second of
-    animation. ``pose_sets``: (scenario name, LabeledPose list). Returns the point count."""
-    scenario = evaluator.scenario
-    builder = DiagramBuilder()
-    view = build_cell_diagram(scenario, [], builder)
-    visualizer = add_visualizer(builder, view.scene_graph, meshcat)
-    view.finish(builder.Build())
-    context = view.create_context()
-    classifier = evaluator.classifier([camera_transform(c) for c in layout.cameras])
-    draw_cameras(meshcat, layout, evaluator.cell.camera_model)
+    animation, as the station's detector labels them. ``pose_sets``: (scenario
+    name, LabeledPose list). Returns the point count."""
+    station = make_occlusion_cell(scenario, layout, meshcat=meshcat)
+    detector = station.GetSubsystemByName("occlusion_detector")
+    context = station.CreateDefaultContext()
+    draw_cameras(meshcat, layout, detector.camera_model)
     draw_regions(meshcat, scenario.critical_regions)
-    look_at_workspace(meshcat, evaluator.grid)
-    visualizer.StartRecording()
+    look_at_workspace(meshcat, detector.grid)
     paths, times, points = [], [], 0
     frames = [(name, pose) for name, poses in pose_sets for pose in poses]
-    for k, (name, pose) in enumerate(frames):
-        labels = evaluator.labels(classifier, pose.q)
-        path = f"/voxels/{k:03d}_{name}_{pose.name}"
-        points += draw_voxels(meshcat, path, evaluator.grid, labels, show_covered)
-        view.set_positions(context, pose.q)
-        context.SetTime(k * POSE_SECONDS)
-        view.diagram.ForcedPublish(context)
-        paths.append(path)
-        times.append(k * POSE_SECONDS)
-    animate_frames(meshcat, paths, times)
-    visualizer.StopRecording()
-    visualizer.PublishRecording()
+    with recording(station):
+        for k, (name, pose) in enumerate(frames):
+            context.SetTime(k * POSE_SECONDS)
+            station.GetInputPort("positions").FixValue(context, pose.q)
+            station.ExecuteForcedEvents(context)  # a frame: classify, then publish
+            labels = station.GetOutputPort("labels").Eval(context)
+            path = f"/voxels/{k:03d}_{name}_{pose.name}"
+            points += draw_voxels(meshcat, path, detector.grid, labels, show_covered)
+            paths.append(path)
+            times.append(k * POSE_SECONDS)
+        animate_frames(meshcat, paths, times)
     return points
 
 
 def show_simulation(meshcat, simulation, layout, scenario, max_frames=40):
-    """After CellSimulation.run with a visualizer recording: the labels over time (at
-    most ``max_frames`` of the recorded camera frames) and the guard's decisions."""
-    grid = simulation.grid
-    draw_cameras(meshcat, layout, simulation.cell.camera_model)
+    """After CellSimulation.run (with a meshcat and ``keep_frames``): the labels over
+    time (at most ``max_frames`` of the recorded camera frames) and the guard's
+    decisions, in the recording ``recording(simulation.station)`` made."""
+    grid = simulation.detector.grid
+    draw_cameras(meshcat, layout, simulation.detector.camera_model)
     draw_regions(meshcat, scenario.critical_regions)
     look_at_workspace(meshcat, grid)
     frames = simulation.recorder.frames
@@ -171,5 +169,3 @@ def show_simulation(meshcat, simulation, layout, scenario, max_frames=40):
         meshcat.SetProperty(path, "visible", False, 0.0)
         meshcat.SetProperty(path, "visible", True, motion.start)
         meshcat.SetProperty(path, "visible", False, motion.end)
-    simulation.visualizer.StopRecording()
-    simulation.visualizer.PublishRecording()

@@ -229,16 +229,36 @@ def _update_changed(changed, changed_counts, offsets, ray_voxels, ray_depths, le
                         labels[v] = OCCLUDED
 
 
+class FrameState:
+    """The event-driven state of one stream of frames through a FixedCameraClassifier.
+
+    Per camera and pixel the depth threshold of the last frame (float32) and the
+    length of its covered prefix (int32), per voxel how many cameras cover it
+    (uint8) and the labels (uint8). Empty until the first frame. Each stream (a
+    Drake Context, a benchmark) keeps its own; the classifier's projection is
+    shared.
+    """
+
+    def __init__(self):
+        self.thresholds = self.lengths = self.counts = self.labels = None
+        # Of the last frame: how many (camera, pixel) thresholds changed; None
+        # after a full classification (the first frame).
+        self.changed_pixels = None
+
+    @property
+    def empty(self) -> bool:
+        return self.labels is None
+
+
 class FixedCameraClassifier:
     """Algorithm 1 for cameras that stay put: project once, compare per frame.
 
     Holds, per voxel and camera, the pixel index (int32, -1 outside the frustum)
-    and the optical depth (float32): (count, M) arrays. For event-driven updates
-    it also holds, per camera and pixel, the voxels on that pixel's ray sorted by
-    depth (the covered ones are a prefix), the covered prefix length of the last
-    frame and, per voxel, how many cameras cover it (uint8), so that
-    :meth:`update` revisits only the voxels between a changed pixel's old and new
-    measured depth.
+    and the optical depth (float32): (count, M) arrays, and for event-driven
+    updates, per camera and pixel, the voxels on that pixel's ray sorted by
+    depth (the covered ones are a prefix). A :class:`FrameState` holds what one
+    stream of frames changes, so that :meth:`update` revisits only the voxels
+    between a changed pixel's old and new measured depth.
     """
 
     def __init__(self, grid, model, X_WCs, tolerance):
@@ -252,14 +272,17 @@ class FixedCameraClassifier:
         self.depths = np.empty((grid.count, len(R_CW)), dtype=np.float32)
         _project(*grid.axes, R_CW, p_CW, *_intrinsics(model), self.pixels, self.depths)
         self.out_of_sight = ~np.any(self.pixels >= 0, axis=1)
-        # The event-driven state, made by the first update(): rays, last thresholds,
-        # covered prefix lengths, cover counts and labels.
-        self._rays = self._thresholds = self._lengths = self._counts = self._labels = None
-        self.changed_pixels = None  # of the last update(); None: it classified in full
+        self._rays = None  # made by the first update(): a function of the projection
+        self.state = FrameState()  # the stream of update() calls without a state
 
     @property
     def num_cameras(self) -> int:
         return self.pixels.shape[1]
+
+    @property
+    def changed_pixels(self):
+        """``changed_pixels`` of the classifier's own FrameState."""
+        return self.state.changed_pixels
 
     def _thresholds_of(self, depths):
         if len(depths) != self.num_cameras:
@@ -272,39 +295,41 @@ class FixedCameraClassifier:
         _classify_projected(self.pixels, self.depths, self._thresholds_of(depths), labels)
         return labels
 
-    def update(self, depths) -> np.ndarray:
+    def update(self, depths, state=None) -> np.ndarray:
         """The labels of a new frame, revisiting only what its changed pixels affect.
 
-        Identical to :meth:`classify`; the first call classifies in full. Returns
-        the classifier's own (count,) uint8 array, read-only, valid until the next
-        update. Sets ``changed_pixels`` to the number of (camera, pixel) depth
-        thresholds that changed (None after a full classification).
+        Identical to :meth:`classify`. ``state``: the FrameState of the stream this
+        frame belongs to (the classifier's own by default); its first frame is
+        classified in full. Returns the state's (count,) uint8 labels, read-only,
+        valid until its next update.
         """
-        if self._labels is None:
+        state = self.state if state is None else state
+        if state.empty:
             thresholds = self._thresholds_of(depths)
-            self._rays = _pixel_rays(self.pixels, self.depths, self.model.pixels)
-            self._labels = np.empty(self.grid.count, dtype=np.uint8)
-            _classify_projected(self.pixels, self.depths, thresholds, self._labels)
-            self._counts = np.empty(self.grid.count, dtype=np.uint8)
-            _cover_counts(self.pixels, self.depths, thresholds, self._counts)
-            self._lengths = np.empty(thresholds.shape, dtype=np.int32)
-            _prefix_lengths(self._rays[0], self._rays[2], thresholds, self._lengths)
-            self._thresholds = thresholds
-            self._changed = np.empty(thresholds.shape, dtype=np.int32)
-            self._changed_counts = np.empty(self.num_cameras, dtype=np.int64)
-            self.changed_pixels = None
+            if self._rays is None:
+                self._rays = _pixel_rays(self.pixels, self.depths, self.model.pixels)
+            state.labels = np.empty(self.grid.count, dtype=np.uint8)
+            _classify_projected(self.pixels, self.depths, thresholds, state.labels)
+            state.counts = np.empty(self.grid.count, dtype=np.uint8)
+            _cover_counts(self.pixels, self.depths, thresholds, state.counts)
+            state.lengths = np.empty(thresholds.shape, dtype=np.int32)
+            _prefix_lengths(self._rays[0], self._rays[2], thresholds, state.lengths)
+            state.thresholds = thresholds
+            state.changed_pixels = None
         else:
             if len(depths) != self.num_cameras:
                 raise ValueError(f"expected {self.num_cameras} depth images, got {len(depths)}")
             frame = np.stack([np.asarray(d, dtype=np.float32) for d in depths])
+            changed = np.empty(state.thresholds.shape, dtype=np.int32)
+            changed_counts = np.empty(self.num_cameras, dtype=np.int64)
             _new_thresholds(frame, self.model.z_near, self.model.z_far, np.float32(self.tolerance),
-                            self._thresholds, self._changed, self._changed_counts)
-            self._labels.flags.writeable = True
-            _update_changed(self._changed, self._changed_counts, *self._rays, self._lengths,
-                            self._thresholds, self._counts, self._labels, numba.get_num_threads())
-            self.changed_pixels = int(self._changed_counts.sum())
-        self._labels.flags.writeable = False
-        return self._labels
+                            state.thresholds, changed, changed_counts)
+            state.labels.flags.writeable = True
+            _update_changed(changed, changed_counts, *self._rays, state.lengths,
+                            state.thresholds, state.counts, state.labels, numba.get_num_threads())
+            state.changed_pixels = int(changed_counts.sum())
+        state.labels.flags.writeable = False
+        return state.labels
 
 
 def _pixel_rays(pixels, depths, num_pixels):

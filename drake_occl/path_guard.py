@@ -31,6 +31,22 @@ _ONCE = 1e9
 
 
 @dataclasses.dataclass(frozen=True)
+class GuardedMotion:
+    """A motion the guard checks: ``robot`` moves along ``path`` in [start, end] [s].
+
+    ``path``: (K, num_positions) float64, K >= 2: the plant's positions along the
+    motion, no joint moving more than about a degree between two rows (the plan's
+    ``PlanTrajectory.guarded_motions``).
+    """
+
+    robot: str
+    name: str
+    start: float
+    end: float
+    path: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
 class GuardDecision:
     """One motion's check, as written to the decision log (one JSON line)."""
 
@@ -65,11 +81,12 @@ class PathGuard(LeafSystem):
     made so far (also the system's abstract state, so a rerun repeats them).
     """
 
-    def __init__(self, grid, trajectory, robot_occupancy, scene_occupancy,
+    def __init__(self, grid, motions, robot_occupancy, scene_occupancy,
                  critical_regions=(), margin=DEFAULT_MARGIN, threshold=0.0):
-        """``trajectory``: a PlanTrajectory; ``robot_occupancy``: per robot name a
-        VoxelOccupancy of that robot; ``scene_occupancy``: a VoxelOccupancy of every
-        model, for the filled space at decision time."""
+        """``motions``: the GuardedMotions to check; ``robot_occupancy``: per robot
+        name a VoxelOccupancy of that robot; ``scene_occupancy``: a VoxelOccupancy of
+        every model, for the filled space at decision time (its plant's positions
+        are the ``positions`` input)."""
         super().__init__()
         self.grid = grid
         self.threshold = float(threshold)
@@ -78,20 +95,19 @@ class PathGuard(LeafSystem):
         self._regions = [(r.name, np.zeros(grid.count, bool)) for r in critical_regions]
         for (_, mask), region in zip(self._regions, critical_regions):
             mask[grid.overlap(region.min, region.max)[0]] = True
-        self.motions = trajectory.motions
+        self.motions = list(motions)
         self.swept = []  # per motion, (grid.count,) bool: the space it moves into
         for motion in self.motions:
             robot = robot_occupancy[motion.robot]
-            samples = trajectory.sample(motion)
             swept = np.zeros(grid.count, dtype=bool)
-            for q in samples:
+            for q in motion.path:
                 swept |= robot.near(q, margin)
-            self.swept.append(swept & ~robot.near(samples[0], SHELL))
+            self.swept.append(swept & ~robot.near(motion.path[0], SHELL))
 
         self._labels_port = self.DeclareAbstractInputPort(
             "labels", AbstractValue.Make(np.zeros(0, np.uint8)))
         self._positions_port = self.DeclareVectorInputPort(
-            "positions", trajectory.plant.num_positions())
+            "positions", scene_occupancy.plant.num_positions())
         self._state = self.DeclareAbstractState(Value(()))
         self._decisions_port = self.DeclareStateOutputPort("decisions", self._state)
         for index, motion in enumerate(self.motions):

@@ -27,11 +27,13 @@ import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import AddModel, ModelDirective, Parser
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_occl import validation
 from drake_occl.errors import InputError
 from drake_occl.model_packages import add_model_packages, model_file_url
-from drake_occl.poses import PoseResolver
+from drake_occl.path_guard import GuardedMotion
+from drake_occl.poses import PoseResolver, robot_names
 from drake_occl.yaml_files import first_line, load_typed
 
 # Where an intruder waits before it enters: far below the floor, out of every frustum.
@@ -147,22 +149,24 @@ class PlanTrajectory:
     ``ready`` pose puts it (or at its defaults). Resolves every pose against the
     plant: unknown robots, joint limits, overlapping motions, a duration that
     ends before a motion starts and intruders that are not one free body are
-    InputErrors naming the plan file's field.
+    InputErrors naming the plan file's field. A pure function of the plan and
+    the plant: resolving a plan twice against one plant gives the same result.
     """
 
-    def __init__(self, plan, source, cell, scenario):
-        plant = cell.plant
+    def __init__(self, plan, source, plant, scenario):
+        """``plant``: the finalized MultibodyPlant of the cell with the plan's intruders."""
         self.source = str(source)
         self.plant = plant
-        resolver = PoseResolver(cell, self.source)
+        self.robots = robot_names(plant)
+        resolver = PoseResolver(self, self.source)
         self.motions = []
         self._start_q = (resolver.named(scenario, "ready", "ready")
                          if "ready" in scenario.named_poses else resolver.default_q.copy())
         for name, robot_plan in plan.robots.items():
             field = f"robots.{name}"
-            if name not in cell.robots:
+            if name not in self.robots:
                 raise InputError(self.source, field,
-                                 f"unknown robot '{name}' (robots: {cell.robots})")
+                                 f"unknown robot '{name}' (robots: {self.robots})")
             instance = plant.GetModelInstanceByName(name)
             q = (self._joints(resolver, name, robot_plan.start, scenario, f"{field}.start")
                  if robot_plan.start else plant.GetPositionsFromArray(instance, self._start_q))
@@ -220,10 +224,40 @@ class PlanTrajectory:
             self.plant.SetPositionsInArray(instance, _walker_positions(intruder, t), q)
         return q
 
-    def sample(self, motion, step=SAMPLE_STEP) -> list[np.ndarray]:
-        """Plant positions along a motion, no joint moving more than ``step`` between two."""
+    def sample(self, motion, step=SAMPLE_STEP) -> np.ndarray:
+        """(K, num_positions) plant positions along a motion, K >= 2, no joint moving
+        more than ``step`` between two."""
         count = max(2, int(np.ceil(np.max(np.abs(motion.q_to - motion.q_from)) / step)) + 1)
-        return [self.positions(t) for t in np.linspace(motion.start, motion.end, count)]
+        return np.array([self.positions(t) for t in np.linspace(motion.start, motion.end, count)])
+
+    def guarded_motions(self) -> list[GuardedMotion]:
+        """Every motion with its sampled path, for the PathGuard."""
+        return [GuardedMotion(m.robot, m.name, m.start, m.end, self.sample(m))
+                for m in self.motions]
+
+
+class PlanPositions(LeafSystem):
+    """The plant's positions at the current time, from a PlanTrajectory.
+
+    .. pydrake_system::
+
+        name: PlanPositions
+        output_ports:
+        - positions
+    """
+
+    def __init__(self, trajectory):
+        super().__init__()
+        self.trajectory = trajectory
+        self._positions_port = self.DeclareVectorOutputPort(
+            "positions", BasicVector(trajectory.plant.num_positions()), self._calc,
+            prerequisites_of_calc={self.time_ticket()})
+
+    def positions_output_port(self):
+        return self._positions_port
+
+    def _calc(self, context, output):
+        output.SetFromVector(self.trajectory.positions(context.get_time()))
 
 
 def _walker_positions(intruder, t):

@@ -78,7 +78,8 @@ class PoseResolver:
     """Turns poses of a scenario into plant position vectors, checking each value."""
 
     def __init__(self, cell, source):
-        """``cell``: a CellDiagram; ``source``: the file named in error messages."""
+        """``cell``: has the ``plant`` and its ``robots`` (a CellDiagram, a
+        PlanTrajectory); ``source``: the file named in error messages."""
         self.cell = cell
         self.plant = cell.plant
         self.source = source

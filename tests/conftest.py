@@ -15,9 +15,13 @@ import pytest
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.sensors import CameraConfig
 
+from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.depth_camera import DepthCameraModel
+from drake_occl.layout import camera_transform
 from drake_occl.model_meshes import CACHE_ENV
+from drake_occl.occlusion_kernel import classify_voxels
 from drake_occl.scenario import load_scenario
+from drake_occl.voxel_grid import VoxelGrid
 
 D435 = """\
 camera:
@@ -161,3 +165,20 @@ def mesh_cache(tmp_path_factory):
     """Converted meshes go to a folder of the test session, not the user's cache."""
     os.environ[CACHE_ENV] = str(tmp_path_factory.mktemp("mesh-cache"))
     return os.environ[CACHE_ENV]
+
+
+@pytest.fixture(scope="session")
+def plain_labels():
+    """plain_labels(scenario, layout, q) -> (voxels,) uint8: the layout's labels with
+    the plant at positions q, by the fused kernel on a plain render of the cell (the
+    evaluator's path, without the station)."""
+    def labels(scenario, layout, q):
+        renderer = build_cell_diagram(scenario, [c.name for c in layout.cameras])
+        context = renderer.create_context()
+        X_WCs = [camera_transform(c) for c in layout.cameras]
+        renderer.set_camera_poses(context, X_WCs)
+        renderer.set_positions(context, q)
+        grid = VoxelGrid.from_workspace(scenario.workspace)
+        return classify_voxels(grid, renderer.camera_model, X_WCs,
+                               renderer.pooled_depths(context), 0.5 * grid.size)
+    return labels

@@ -8,8 +8,7 @@ import pytest
 
 from drake_occl.cell_simulation import CellSimulation
 from drake_occl.cli import main
-from drake_occl.evaluation import LayoutEvaluator
-from drake_occl.layout import camera_transform, load_layout
+from drake_occl.layout import load_layout
 from drake_occl.plan import load_plan
 from drake_occl.scenario import load_scenario
 
@@ -72,10 +71,14 @@ def test_runs_repeat_and_the_log_matches_what_is_printed(small, tmp_path, capsys
     cell, layout, plan = small
     first, second = simulate(plan, cell, layout)[1], simulate(plan, cell, layout)[1]
     assert first == second
-    events = tmp_path / "events.jsonl"
+    events, dot = tmp_path / "events.jsonl", tmp_path / "cell.dot"
     status = main(["simulate", str(cell), "--layout", str(layout), "--plan", str(plan),
-                   "--events", str(events)])
+                   "--events", str(events), "--graphviz", str(dot)])
     assert status == 1  # one motion warned
+    graph = dot.read_text()
+    assert graph.startswith("digraph") and all(
+        name in graph for name in ("occlusion_cell", "occlusion_detector", "path_guard", "west",
+                                   "guard_decisions", "plan_positions"))
     printed = capsys.readouterr().out.strip().splitlines()
     logged = [json.loads(line) for line in events.read_text().splitlines()]
     assert len(printed) == len(logged) == 2
@@ -103,15 +106,14 @@ def test_negative_threshold_is_refused(small, capsys):
     assert "--threshold: must be at least 0 m3, got -1 m3" in capsys.readouterr().err
 
 
-def test_detector_in_the_simulation_gives_the_labels_of_detect(small, tmp_path):
+def test_detector_in_the_simulation_gives_the_labels_of_a_plain_render(small, tmp_path,
+                                                                        plain_labels):
     cell, layout, _ = small
     still = tmp_path / "still.yaml"
     still.write_text("duration: 0.3\nrobots:\n  arm: {start: ready}\n")
     simulation, _ = simulate(still, cell, layout, keep_frames=True)
-    evaluator = LayoutEvaluator(load_scenario(filename=cell), 1)
-    expected = evaluator.labels(
-        evaluator.classifier([camera_transform(c) for c in load_layout(layout).cameras]),
-        evaluator.poses["ready"][0].q)
+    expected = plain_labels(load_scenario(filename=cell), load_layout(layout),
+                            simulation.trajectory.positions(0.0))
     assert len(simulation.recorder.frames) >= 1
     for _, labels in simulation.recorder.frames:
         np.testing.assert_array_equal(labels, expected)

@@ -11,10 +11,10 @@ from drake_occl.voxel_occupancy import VoxelOccupancy
 
 def test_a_larger_margin_never_checks_less(load_cell, cell_yaml):
     scenario = load_cell(cell_yaml(), voxel_size=0.16)
-    cell = build_cell_diagram(scenario, [], kinematic=True)
+    cell = build_cell_diagram(scenario, [])
     plan = Plan(robots={"arm": RobotPlan(start="ready", motions=[
         Motion("turn", start=0.5, duration=1.0, to=[2.6, 0, 0, 0, 1.57, 0])])})
-    trajectory = PlanTrajectory(plan, "plan.yaml", cell, scenario)
+    trajectory = PlanTrajectory(plan, "plan.yaml", cell.plant, scenario)
     grid = VoxelGrid.from_workspace(scenario.workspace)
     inspector = cell.scene_graph.model_inspector()
     robot = VoxelOccupancy(grid, cell.plant, inspector, ["arm"])
@@ -22,7 +22,8 @@ def test_a_larger_margin_never_checks_less(load_cell, cell_yaml):
 
     checked = []
     for margin in (0.02, 0.05, 0.3, 3.0):
-        guard = PathGuard(grid, trajectory, {"arm": robot}, scene, margin=margin)
+        guard = PathGuard(grid, trajectory.guarded_motions(), {"arm": robot}, scene,
+                          margin=margin)
         checked.append(guard.swept[0])
     for smaller, larger in zip(checked, checked[1:]):
         assert np.all(larger[smaller]), "a voxel checked at a smaller margin is not checked"
