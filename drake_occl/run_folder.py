@@ -1,0 +1,324 @@
+"""The folder of an optimization run: one run at a time, the same run on resume, a
+checkpoint that is data (never code), and results that appear all at once.
+
+- :class:`RunLock`: an exclusive ``flock`` on ``DIR/.lock`` for as long as a run
+  writes into the folder. A second run into the same folder is refused, naming the
+  holder (process, host, start time). The kernel drops the lock of a process that
+  dies, so a lock left by a killed run is taken over without a word.
+- :func:`run_identity`: SHA-256 of the scenario file and of every file it
+  references (models, meshes, package.xml files), with the run's settings. A
+  checkpoint records it; :func:`check_identity` refuses to resume a run whose
+  scenario or settings changed, naming what changed.
+- :func:`save_checkpoint` / :func:`load_checkpoint` / :func:`restore_checkpoint`:
+  a pymoo GA or NSGA-II run's state as arrays and JSON in one ``.npz`` (loaded
+  with ``allow_pickle=False``): the population (X, F, G, H, CV and the
+  per-individual data the survival and the tournament read, such as ``rank`` and
+  ``crowding``), the generation counter, the evaluation count, the state of the
+  numpy Generator and the run's history. Restored into a freshly set-up
+  algorithm, the run continues exactly as if never interrupted.
+- :func:`publish_results` / :func:`finished_results`: the result files are
+  staged in a hidden folder and moved in with ``pareto.json`` last, then a
+  manifest (``DIR/.finished.json``: the identity and each file's SHA-256) marks
+  the run finished. A crash while writing leaves no ``pareto.json`` that points
+  at missing files; a finished run is recognised byte for byte, so that
+  ``--resume`` of it can report it and change nothing.
+"""
+
+import dataclasses
+import datetime
+import fcntl
+import hashlib
+import io
+import json
+import os
+import shutil
+import socket
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from pymoo.core.population import Population
+
+from drake_occl.atomic_files import write_atomic
+from drake_occl.errors import InputError
+from drake_occl.scenario_bundle import scenario_files
+
+LOCK_FILE = ".lock"
+CHECKPOINT_FILE = "checkpoint.npz"
+FINISHED_FILE = ".finished.json"
+PARETO_FILE = "pareto.json"
+CHECKPOINT_FORMAT = "drake-occl checkpoint 1"
+# The population's arrays pymoo keeps per individual (the rest is in ``data``).
+_ARRAYS = ("X", "F", "G", "H", "CV")
+_STATE_KEYS = ("algorithm", "n_iter", "n_eval", "random_state", "evaluated", "data", "history",
+               "identity")
+
+
+class RunLock:
+    """An exclusive lock on a run folder (a context manager).
+
+    ``acquire`` creates the folder if needed and raises InputError naming the
+    holder when another process holds the lock; ``release`` removes the lock
+    file, so that a run leaves no trace of its lock.
+    """
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+        self.path = self.folder / LOCK_FILE
+        self._fd = None
+
+    def acquire(self):
+        self.folder.mkdir(parents=True, exist_ok=True)
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 4096).decode(errors="replace")
+                os.close(fd)
+                raise InputError(self.folder, None, f"is in use by another run "
+                                 f"({_describe_holder(holder)}); wait for it to end or choose "
+                                 "another folder") from None
+            # The holder before us may have removed the file between our open and
+            # our flock: then we hold a lock on a file nobody else can see. Retry.
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.write(fd, json.dumps({
+            "pid": os.getpid(), "host": socket.gethostname(),
+            "started": datetime.datetime.now(datetime.timezone.utc).strftime(
+                "%Y-%m-%d %H:%M:%S UTC")}).encode())
+        self._fd = fd
+        return self
+
+    def release(self):
+        if self._fd is not None:
+            self.path.unlink(missing_ok=True)
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+def _describe_holder(text):
+    try:
+        holder = json.loads(text)
+        return f"process {holder['pid']} on {holder['host']}, since {holder['started']}"
+    except (ValueError, KeyError, TypeError):
+        return "a process that left no details"
+
+
+def _sha256(data) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def run_identity(scenario_path, settings) -> dict:
+    """What makes a run the same run: ``{"files": {name: sha256}, "settings": settings}``.
+
+    ``files``: the scenario file and every file it references (see
+    scenario_bundle.scenario_files), by their absolute paths; ``settings``: a
+    JSON-able dict of the run's settings (cameras, population, generations,
+    seed, voxel size, ...).
+    """
+    return {"files": {str(path): _sha256(path.read_bytes())
+                      for path in scenario_files(scenario_path)},
+            "settings": json.loads(json.dumps(settings))}
+
+
+def check_identity(source, saved, current):
+    """Raises InputError naming ``source`` when ``saved`` and ``current`` identities
+    differ, saying which files and which settings changed."""
+    changes = []
+    for name in sorted(set(saved["files"]) | set(current["files"])):
+        if saved["files"].get(name) != current["files"].get(name):
+            verb = ("is new" if name not in saved["files"] else
+                    "is gone" if name not in current["files"] else "changed")
+            changes.append(f"{Path(name).name} {verb}")
+    old, new = saved["settings"], current["settings"]
+    for key in sorted(set(old) | set(new)):
+        if old.get(key) != new.get(key):
+            changes.append(f"{key} {old.get(key)!r} -> {new.get(key)!r}")
+    if changes:
+        raise InputError(source, None, "belongs to another run (" + "; ".join(changes) +
+                         "); resume with the same scenario and settings, or start a new run "
+                         "in another folder")
+
+
+@dataclasses.dataclass
+class Checkpoint:
+    """A loaded checkpoint: its JSON ``state`` and its ``arrays`` (name -> ndarray)."""
+
+    state: dict
+    arrays: dict
+
+    @property
+    def identity(self) -> dict:
+        return self.state["identity"]
+
+    @property
+    def history(self) -> list:
+        return self.state["history"]
+
+    @property
+    def generations_done(self) -> int:
+        return self.state["n_iter"] - 1
+
+
+def save_checkpoint(folder, algorithm, history, identity):
+    """Writes ``DIR/checkpoint.npz`` (atomically) after a generation of ``algorithm``.
+
+    ``history``: JSON-able rows (one per generation) kept with it; ``identity``:
+    what run_identity gave for this run.
+    """
+    pop = algorithm.pop
+    arrays = {name: np.asarray(pop.get(name), dtype=float) for name in _ARRAYS}
+    numeric, other = {}, {}
+    for key in sorted({k for ind in pop for k in ind.data}):
+        values = [ind.data.get(key) for ind in pop]
+        if all(isinstance(v, int | float | np.number | bool) and not isinstance(v, np.ndarray)
+               for v in values):
+            numeric[key] = np.asarray(values)
+        else:
+            other[key] = json.loads(json.dumps(values, default=_to_json))
+    arrays.update({f"data.{key}": value for key, value in numeric.items()})
+    state = {"format": CHECKPOINT_FORMAT, "algorithm": type(algorithm).__name__,
+             "n_iter": int(algorithm.n_iter), "n_eval": int(algorithm.evaluator.n_eval),
+             "random_state": algorithm.random_state.bit_generator.state,
+             "evaluated": [sorted(ind.evaluated) for ind in pop], "data": other,
+             "history": history, "identity": identity}
+    buffer = io.BytesIO()
+    np.savez(buffer, state=np.array(json.dumps(state, default=_to_json)), **arrays)
+    write_atomic(Path(folder) / CHECKPOINT_FILE, buffer.getvalue())
+
+
+def _to_json(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not data a checkpoint can hold")
+
+
+def load_checkpoint(folder) -> Checkpoint:
+    """Reads ``DIR/checkpoint.npz`` without executing anything it holds.
+
+    Raises InputError when there is none, or when it is no checkpoint of ours
+    (truncated, foreign, or holding objects that would need unpickling).
+    """
+    path = Path(folder) / CHECKPOINT_FILE
+    if not path.is_file():
+        raise InputError(path, None, "no checkpoint to resume from")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {name: npz[name] for name in npz.files}
+        state = json.loads(str(arrays.pop("state")))
+        if state.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {state.get('format')!r}")
+        missing = ([key for key in _STATE_KEYS if key not in state] +
+                   [name for name in _ARRAYS if name not in arrays])
+        if missing:
+            raise KeyError(", ".join(missing))
+    except Exception as error:  # whatever a damaged or foreign file makes numpy or json raise
+        raise InputError(path, None, f"is not a readable checkpoint ({type(error).__name__}: "
+                         f"{error}); start a new run in another folder") from None
+    return Checkpoint(state, arrays)
+
+
+def restore_checkpoint(algorithm, checkpoint):
+    """Puts a checkpoint's state into ``algorithm``, freshly set up (``setup``) with
+    the same problem, settings and termination; the run then continues exactly
+    where the checkpointed one was. Returns the history."""
+    state, arrays = checkpoint.state, checkpoint.arrays
+    if state["algorithm"] != type(algorithm).__name__:
+        raise InputError(CHECKPOINT_FILE, None, f"holds a {state['algorithm']} run, not "
+                         f"{type(algorithm).__name__}")
+    pop = Population.new(X=arrays["X"])
+    pop.set(**{name: arrays[name] for name in _ARRAYS if name != "X"})
+    for name, values in arrays.items():
+        if name.startswith("data."):
+            pop.set(name[len("data."):], values)
+    for key, values in state["data"].items():
+        for ind, value in zip(pop, values):
+            ind.data[key] = value
+    for ind, evaluated in zip(pop, state["evaluated"]):
+        ind.evaluated = set(evaluated)
+    algorithm.pop = pop
+    algorithm.is_initialized = True
+    algorithm.start_time = time.time()
+    algorithm.evaluator.n_eval = state["n_eval"]
+    algorithm.random_state.bit_generator.state = state["random_state"]
+    # As at the end of the checkpointed generation: the optimum and the termination
+    # are updated with that generation's counter, which then moves on by one.
+    algorithm.n_iter = state["n_iter"] - 1
+    algorithm._set_optimum()
+    algorithm.termination.update(algorithm)
+    algorithm.n_iter = state["n_iter"]
+    return state["history"]
+
+
+def publish_results(folder, files, identity):
+    """Writes a finished run's result files so that they appear together.
+
+    ``files``: relative path (``pareto.json``, ``solutions/000.yaml``, ...) ->
+    str or bytes. Every file is written into a staging folder inside ``folder``;
+    then the old ``pareto.json`` and manifest are removed, the old
+    ``solutions/`` replaced, the other files moved in, ``pareto.json`` last, and
+    the manifest written: at any instant ``pareto.json`` is either absent or
+    complete with every file it names. Raises OSError when a file vanished
+    while it was written (``solutions/`` deleted meanwhile), after removing
+    ``pareto.json`` again.
+    """
+    folder = Path(folder)
+    staging = Path(tempfile.mkdtemp(dir=folder, prefix=".results."))
+    try:
+        for name, data in files.items():
+            write_atomic(staging / name, data)
+        (folder / FINISHED_FILE).unlink(missing_ok=True)
+        (folder / PARETO_FILE).unlink(missing_ok=True)
+        tops = sorted({Path(name).parts[0] for name in files} - {PARETO_FILE})
+        for top in tops:
+            if (staging / top).is_dir():
+                if (folder / top).exists():
+                    old = staging / f".old.{top}"
+                    os.replace(folder / top, old)
+                    shutil.rmtree(old)
+            os.replace(staging / top, folder / top)
+        if PARETO_FILE in files:
+            os.replace(staging / PARETO_FILE, folder / PARETO_FILE)
+        missing = [name for name in files if not (folder / name).is_file()]
+        if missing:
+            (folder / PARETO_FILE).unlink(missing_ok=True)
+            raise FileNotFoundError(f"{folder}: {', '.join(missing)} vanished while the results "
+                                    "were written; run again with --resume to write them")
+        manifest = {"identity": identity,
+                    "files": {name: _sha256((folder / name).read_bytes()) for name in files}}
+        write_atomic(folder / FINISHED_FILE, json.dumps(manifest, indent=1))
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def finished_results(folder, identity) -> dict | None:
+    """The manifest of a finished run with this identity whose files are all there
+    as written (SHA-256), or None (no finished run, another run, or files changed)."""
+    path = Path(folder) / FINISHED_FILE
+    try:
+        manifest = json.loads(path.read_text())
+        if manifest["identity"] != json.loads(json.dumps(identity)):
+            return None
+        for name, digest in manifest["files"].items():
+            if _sha256((Path(folder) / name).read_bytes()) != digest:
+                return None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return manifest

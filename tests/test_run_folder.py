@@ -1,0 +1,217 @@
+"""Run folders: the lock, the run's identity, checkpoints that are data, and results
+that appear all at once."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from pymoo.algorithms.moo.nsga2 import NSGA2
+from pymoo.algorithms.soo.nonconvex.ga import GA
+from pymoo.core.problem import ElementwiseProblem
+from pymoo.operators.crossover.sbx import SBX
+from pymoo.operators.mutation.pm import PM
+from pymoo.termination import get_termination
+
+from drake_occl.errors import InputError
+from drake_occl.run_folder import (
+    CHECKPOINT_FILE,
+    LOCK_FILE,
+    RunLock,
+    check_identity,
+    finished_results,
+    load_checkpoint,
+    publish_results,
+    restore_checkpoint,
+    run_identity,
+    save_checkpoint,
+)
+from tests.conftest import ONE_ARM_CELL
+
+HOLD_LOCK = """
+import sys, time
+from drake_occl.run_folder import RunLock
+lock = RunLock(sys.argv[1]).acquire()
+print("locked", flush=True)
+time.sleep(60)
+"""
+
+
+def test_a_second_run_is_refused_naming_the_holder_and_a_dead_holder_is_taken_over(tmp_path):
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(tmp_path)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        with pytest.raises(InputError) as error:
+            RunLock(tmp_path).acquire()
+        assert f"process {holder.pid} on " in str(error.value)
+        assert "is in use by another run" in str(error.value)
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    assert (tmp_path / LOCK_FILE).exists()  # a killed run leaves its lock file behind
+    with RunLock(tmp_path) as lock:
+        assert json.loads(lock.path.read_text())["pid"] == os.getpid()
+    assert not (tmp_path / LOCK_FILE).exists()
+
+
+def test_identity_names_what_changed(write_cell, cell_yaml, box_model, tmp_path):
+    box = box_model([0.1, 0.1, 0.1])
+    path = write_cell(cell_yaml(directives=ONE_ARM_CELL["directives"] +
+                                f"\n  - add_model: {{name: box, file: {box}}}"))
+    settings = {"population": 8, "seed": 0}
+    before = run_identity(path, settings)
+    assert str(tmp_path / "box.sdf") in before["files"] and str(path) in before["files"]
+    assert any(name.endswith("industrial_arm.sdf") for name in before["files"])
+    check_identity("checkpoint.npz", before, run_identity(path, settings))  # the same run
+    (tmp_path / "box.sdf").write_text((tmp_path / "box.sdf").read_text().replace("0.1", "0.2"))
+    with pytest.raises(InputError) as error:
+        check_identity("checkpoint.npz", before, run_identity(path, dict(settings, seed=1)))
+    assert "box.sdf changed" in str(error.value) and "seed 0 -> 1" in str(error.value)
+    assert "cell.yaml" not in str(error.value)
+
+
+class ConstrainedZDT(ElementwiseProblem):
+    """ZDT1 on four variables with one constraint (f1 + x1 >= 0.2) and an extra
+    output per individual, as CameraPlacementProblem's ``figures``."""
+
+    def __init__(self, n_obj=2):
+        super().__init__(n_var=4, n_obj=n_obj, n_ieq_constr=1, xl=0.0, xu=1.0)
+
+    def _evaluate(self, x, out, *args, **kwargs):
+        g = 1 + 9 * np.mean(x[1:])
+        f = [x[0], g * (1 - np.sqrt(x[0] / g))]
+        out["F"] = f[:self.n_obj]
+        out["G"] = [0.2 - x[0] - x[1]]
+        out["figures"] = {"g": float(g)}
+
+
+def algorithm_for(kind, generations):
+    operators = dict(pop_size=10, crossover=SBX(prob=0.9, eta=15),
+                     mutation=PM(prob=1.0, prob_var=0.33, eta=20), eliminate_duplicates=True)
+    algorithm = NSGA2(**operators) if kind == "nsga2" else GA(**operators)
+    algorithm.setup(ConstrainedZDT(2 if kind == "nsga2" else 1),
+                    termination=get_termination("n_gen", generations), seed=3)
+    return algorithm
+
+
+@pytest.mark.parametrize("kind", ["nsga2", "ga"])
+def test_a_resumed_run_ends_exactly_as_an_uninterrupted_one(tmp_path, kind):
+    whole = algorithm_for(kind, 6)
+    while whole.has_next():
+        whole.next()
+
+    first = algorithm_for(kind, 6)
+    for _ in range(2):
+        first.next()
+    save_checkpoint(tmp_path, first, [{"generation": 1}, {"generation": 2}], {"run": 1})
+    del first
+    resumed = algorithm_for(kind, 6)
+    checkpoint = load_checkpoint(tmp_path)
+    assert checkpoint.identity == {"run": 1} and checkpoint.generations_done == 2
+    assert restore_checkpoint(resumed, checkpoint) == [{"generation": 1}, {"generation": 2}]
+    generations = 0
+    while resumed.has_next():
+        resumed.next()
+        generations += 1
+    assert generations == 4
+    np.testing.assert_array_equal(resumed.pop.get("X"), whole.pop.get("X"))
+    np.testing.assert_array_equal(resumed.pop.get("F"), whole.pop.get("F"))
+    np.testing.assert_array_equal(resumed.opt.get("X"), whole.opt.get("X"))
+    assert resumed.evaluator.n_eval == whole.evaluator.n_eval
+    assert [i.get("figures") for i in resumed.pop] == [i.get("figures") for i in whole.pop]
+
+    # A finished run's checkpoint restores as finished: no generation 7 of 6.
+    save_checkpoint(tmp_path, resumed, [], {"run": 1})
+    done = algorithm_for(kind, 6)
+    restore_checkpoint(done, load_checkpoint(tmp_path))
+    assert not done.has_next()
+
+
+class Payload:
+    """What a crafted checkpoint would run when unpickled."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (str(self.marker), "w"))
+
+
+def test_a_checkpoint_never_runs_code_and_foreign_files_are_refused(tmp_path):
+    marker = tmp_path / "pwned"
+    np.savez(tmp_path / CHECKPOINT_FILE, state=np.array([Payload(marker)], dtype=object),
+             X=np.zeros((1, 1)))
+    with pytest.raises(InputError, match="is not a readable checkpoint"):
+        load_checkpoint(tmp_path)
+    assert not marker.exists()
+    for data in (b"\x80\x04\x95\x05\x00\x00\x00\x00\x00\x00\x00}\x94.",  # a pickled {}
+                 b"", b"PK\x03\x04 truncated"):
+        (tmp_path / CHECKPOINT_FILE).write_bytes(data)
+        with pytest.raises(InputError, match="is not a readable checkpoint"):
+            load_checkpoint(tmp_path)
+    np.savez(tmp_path / CHECKPOINT_FILE, state=np.array(json.dumps({"format": "other"})))
+    with pytest.raises(InputError, match="format 'other'"):
+        load_checkpoint(tmp_path)
+    (tmp_path / CHECKPOINT_FILE).unlink()
+    with pytest.raises(InputError, match="no checkpoint to resume from"):
+        load_checkpoint(tmp_path)
+
+
+RESULTS = {"pareto.json": json.dumps({"solutions": [{"file": "solutions/000.yaml"},
+                                                    {"file": "solutions/001.yaml"}]}),
+           "solutions/000.yaml": "cameras: []\n", "solutions/001.yaml": "cameras: [1]\n",
+           "selected.yaml": "cameras: []\n", "pareto.png": b"\x89PNG..."}
+
+
+def referenced_files_exist(folder):
+    pareto = folder / "pareto.json"
+    return not pareto.exists() or all(
+        (folder / s["file"]).is_file() for s in json.loads(pareto.read_text())["solutions"])
+
+
+def test_results_appear_together_and_a_finished_run_is_recognised(tmp_path):
+    (tmp_path / "solutions").mkdir()
+    (tmp_path / "solutions" / "007.yaml").write_text("stale\n")
+    publish_results(tmp_path, RESULTS, {"run": 1})
+    assert sorted(p.name for p in (tmp_path / "solutions").iterdir()) == ["000.yaml", "001.yaml"]
+    assert (tmp_path / "pareto.png").read_bytes() == b"\x89PNG..."
+    assert finished_results(tmp_path, {"run": 1})["files"].keys() == RESULTS.keys()
+    assert finished_results(tmp_path, {"run": 2}) is None
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".results.")]
+    (tmp_path / "solutions" / "001.yaml").unlink()
+    assert finished_results(tmp_path, {"run": 1}) is None
+
+
+def test_a_crash_while_publishing_never_leaves_pareto_pointing_at_missing_files(
+        tmp_path, monkeypatch):
+    import drake_occl.run_folder as run_folder
+    publish_results(tmp_path, RESULTS, {"run": 1})
+    real_replace = os.replace
+
+    def moves_in(dst, name):  # a file or folder moving into the run folder itself
+        return os.path.dirname(dst) == str(tmp_path) and os.path.basename(dst) == name
+    for failing in ("solutions", "selected.yaml", "pareto.json"):
+        def replace(src, dst, failing=failing):
+            if moves_in(dst, failing):
+                raise KeyboardInterrupt  # the crash, just before this file moves in
+            real_replace(src, dst)
+        monkeypatch.setattr(run_folder.os, "replace", replace)
+        with pytest.raises(KeyboardInterrupt):
+            publish_results(tmp_path, RESULTS, {"run": 2})
+        monkeypatch.setattr(run_folder.os, "replace", real_replace)
+        assert referenced_files_exist(tmp_path)
+        assert finished_results(tmp_path, {"run": 1}) is None  # not finished any more
+
+    def replace_then_delete(src, dst):  # a user deletes solutions/ while pareto.json moves in
+        real_replace(src, dst)
+        if moves_in(dst, "pareto.json"):
+            for path in (tmp_path / "solutions").iterdir():
+                path.unlink()
+    monkeypatch.setattr(run_folder.os, "replace", replace_then_delete)
+    with pytest.raises(FileNotFoundError, match="vanished while the results were written"):
+        publish_results(tmp_path, RESULTS, {"run": 3})
+    assert not (tmp_path / "pareto.json").exists() and referenced_files_exist(tmp_path)
