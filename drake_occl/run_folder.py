@@ -220,7 +220,7 @@ def load_checkpoint(folder) -> Checkpoint:
     if not path.is_file():
         raise InputError(path, None, "no checkpoint to resume from")
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        with np.load(io.BytesIO(path.read_bytes()), allow_pickle=False) as npz:
             arrays = {name: npz[name] for name in npz.files}
         state = json.loads(str(arrays.pop("state")))
         if state.get("format") != CHECKPOINT_FORMAT:

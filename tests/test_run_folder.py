@@ -41,17 +41,16 @@ time.sleep(60)
 
 
 def test_a_second_run_is_refused_naming_the_holder_and_a_dead_holder_is_taken_over(tmp_path):
-    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(tmp_path)],
-                              stdout=subprocess.PIPE, text=True)
-    try:
-        assert holder.stdout.readline().strip() == "locked"
-        with pytest.raises(InputError) as error:
-            RunLock(tmp_path).acquire()
-        assert f"process {holder.pid} on " in str(error.value)
-        assert "is in use by another run" in str(error.value)
-    finally:
-        holder.send_signal(signal.SIGKILL)
-        holder.wait()
+    with subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(tmp_path)],
+                          stdout=subprocess.PIPE, text=True) as holder:
+        try:
+            assert holder.stdout.readline().strip() == "locked"
+            with pytest.raises(InputError) as error:
+                RunLock(tmp_path).acquire()
+            assert f"process {holder.pid} on " in str(error.value)
+            assert "is in use by another run" in str(error.value)
+        finally:
+            holder.send_signal(signal.SIGKILL)
     assert (tmp_path / LOCK_FILE).exists()  # a killed run leaves its lock file behind
     with RunLock(tmp_path) as lock:
         assert json.loads(lock.path.read_text())["pid"] == os.getpid()
