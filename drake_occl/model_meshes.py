@@ -20,7 +20,7 @@ from pathlib import Path
 from drake_occl.atomic_files import write_atomic
 from drake_occl.errors import InputError
 from drake_occl.mesh_conversion import DRAKE_MESH_SUFFIXES, MESH_SUFFIXES, convert_mesh
-from drake_occl.model_packages import make_package_map
+from drake_occl.model_packages import enclosing_package_xmls, make_package_map
 from drake_occl.yaml_files import first_line
 
 # Where converted models are kept; by default $XDG_CACHE_HOME/drake-occl or ~/.cache/drake-occl.
@@ -111,7 +111,8 @@ def drake_ready_model(url, local_path, package_xmls=()) -> str:
     if suffix not in (".urdf", ".sdf"):
         return url
     tree = parse_model(local_path)
-    references = mesh_references(tree.getroot(), local_path, make_package_map(package_xmls))
+    package_map = make_package_map([*package_xmls, *enclosing_package_xmls(local_path)])
+    references = mesh_references(tree.getroot(), local_path, package_map)
     if not any(r.needs_conversion for r in references):
         return url
     key = _content_key([local_path, *(r.path for r in references)])

@@ -5,10 +5,11 @@ and registered in Drake's package map under the same name, so that
 ``package://drake_occl_models/industrial_arm.sdf`` resolves wherever drake-occl is
 installed, editable or not.
 
-A user's own packages come from three places, in this order of precedence:
+A user's own packages come from these places, in this order of precedence:
 ``--package NAME=DIR`` on the command line (kept in the environment variable
 ``DRAKE_OCCL_PACKAGES`` so that worker processes see them too), a scenario's
-``package_xmls`` list (as in Drake's hardware_sim) and ``ROS_PACKAGE_PATH``.
+``package_xmls`` list (as in Drake's hardware_sim), ``ROS_PACKAGE_PATH``, and,
+for the meshes of a model file, the package the file itself lies in.
 """
 
 import os
@@ -74,6 +75,15 @@ def command_line_packages() -> list[tuple[str, str]]:
     """(name, folder) of each package given with ``--package``, in order."""
     text = os.environ.get(PACKAGES_ENV, "")
     return [tuple(pair.split("=", 1)) for pair in text.split(os.pathsep) if "=" in pair]
+
+
+def enclosing_package_xmls(path) -> list[Path]:
+    """The package.xml of the nearest folder above a model file that has one (as ROS
+    finds a file's package), as a list of none or one."""
+    for folder in Path(path).resolve().parents:
+        if (folder / "package.xml").is_file():
+            return [folder / "package.xml"]
+    return []
 
 
 def package_xml_name(path) -> str:

@@ -24,7 +24,11 @@ from drake_occl.cell_diagram import check_visible_geometry
 from drake_occl.errors import InputError
 from drake_occl.mesh_conversion import convert_mesh
 from drake_occl.model_meshes import DRAKE_NAMESPACE, mesh_references, parse_model, write_model
-from drake_occl.model_packages import add_model_packages, make_package_map
+from drake_occl.model_packages import (
+    add_model_packages,
+    enclosing_package_xmls,
+    make_package_map,
+)
 from drake_occl.poses import joint_positions, sampling_limits
 from drake_occl.self_collision import collision_matrix, srdf_disabled_pairs
 from drake_occl.voxel_occupancy import primitive_extent
@@ -73,7 +77,8 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
                          f"'{name}'")
     _check_out_folder(out, name)
     converted, triangles_in, triangles_out = {}, 0, 0
-    for reference in mesh_references(root, urdf, make_package_map()):
+    package_map = make_package_map(enclosing_package_xmls(urdf))
+    for reference in mesh_references(root, urdf, package_map):
         key = (reference.path, reference.role)
         if key not in converted:
             target = _mesh_target(out, reference, mesh_format, set(converted.values()))

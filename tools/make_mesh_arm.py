@@ -1,5 +1,6 @@
 """Writes the example vendor-style robot description: a 4-axis arm of STL, COLLADA and
-PLY meshes, the way robot vendors ship them (scenarios/mesh_arm_description/).
+PLY meshes, the way robot vendors ship them (scenarios/mesh_arm_description/), and the
+example cell's CAD fixture (scenarios/mesh_cell/crate.stl).
 
 Made for this project, not downloaded. The COLLADA visuals use three different
 ``<unit>`` and ``<up_axis>`` settings (millimetres z-up, metres y-up, centimetres
@@ -10,6 +11,9 @@ the upper arm at the zero configuration, as real vendor meshes do.
 
     python tools/make_mesh_arm.py [--out DIR] [--sections N]
 
+The imported package of the example cell (scenarios/mesh_cell/mesh_arm/) is then
+made by ``drake-occl import-robot`` (see scenarios/mesh_cell/cell.yaml).
+
 ``--sections`` sets the facets of each round part (24 for the committed files; a
 few thousand give the ~50k-triangle arm of tools/bench_mesh_cell.py).
 """
@@ -17,6 +21,7 @@ few thousand give the ~50k-triangle arm of tools/bench_mesh_cell.py).
 import argparse
 import datetime
 import io
+import re
 from pathlib import Path
 
 import collada
@@ -131,6 +136,11 @@ def write_collada(mesh, path, unit, up_axis):
     document.assetInfo.created = document.assetInfo.modified = FILE_DATE
     document.assetInfo.save()
     document.write(str(path))
+    # trimesh names COLLADA elements by random UUIDs: stable names keep the files stable.
+    text = Path(path).read_text()
+    for k, uid in enumerate(dict.fromkeys(re.findall(r"[0-9a-f]{32}", text))):
+        text = text.replace(uid, f"part_{k}")
+    Path(path).write_text(text)
 
 
 def write_description(out, sections=24):
@@ -158,6 +168,11 @@ def write_description(out, sections=24):
     (out / "package.xml").write_text(PACKAGE_XML)
 
 
+def write_crate(path):
+    """A closed 0.6 x 0.4 x 0.4 m crate, origin at its centre, as CAD exports it: STL."""
+    trimesh.creation.box([0.6, 0.4, 0.4]).export(str(path))
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(ROOT / "scenarios" / PACKAGE))
@@ -165,6 +180,8 @@ def main():
     args = parser.parse_args()
     write_description(args.out, args.sections)
     print(f"wrote {args.out}")
+    if args.out == parser.get_default("out"):
+        write_crate(ROOT / "scenarios" / "mesh_cell" / "crate.stl")
 
 
 if __name__ == "__main__":
