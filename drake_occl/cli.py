@@ -208,6 +208,7 @@ def _detect(args):
 
 def _optimize(args):
     from drake_occl.optimization import OptimizationSettings, run_optimization
+    from drake_occl.run_folder import RunLock
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -224,7 +225,9 @@ def _optimize(args):
         voxel_size=args.voxel_size, workers=args.workers, dask=args.dask, resume=args.resume,
         single=args.single, warm_start=args.warm_start)
     try:
-        pareto = run_optimization(settings, progress=lambda line: print(line, file=sys.stderr))
+        with RunLock(out):  # one run at a time in a folder
+            pareto = run_optimization(settings,
+                                      progress=lambda line: print(line, file=sys.stderr))
     except KeyboardInterrupt:
         print(f"drake-occl optimize: interrupted; {args.out} holds the last generation's "
               "checkpoint: continue with --resume", file=sys.stderr)

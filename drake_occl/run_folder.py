@@ -60,15 +60,18 @@ class RunLock:
 
     ``acquire`` creates the folder if needed and raises InputError naming the
     holder when another process holds the lock; ``release`` removes the lock
-    file, so that a run leaves no trace of its lock.
+    file, and the folder if it made it and nothing else was written there, so
+    that a run leaves no trace of its lock.
     """
 
     def __init__(self, folder):
         self.folder = Path(folder)
         self.path = self.folder / LOCK_FILE
         self._fd = None
+        self._made_folder = False
 
     def acquire(self):
+        self._made_folder = not self.folder.exists()
         self.folder.mkdir(parents=True, exist_ok=True)
         while True:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -103,6 +106,8 @@ class RunLock:
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)
             self._fd = None
+            if self._made_folder and not any(self.folder.iterdir()):
+                self.folder.rmdir()
 
     def __enter__(self):
         return self.acquire()
@@ -123,16 +128,16 @@ def _sha256(data) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def run_identity(scenario_path, settings) -> dict:
+def run_identity(scenario_path, settings, extra_files=()) -> dict:
     """What makes a run the same run: ``{"files": {name: sha256}, "settings": settings}``.
 
     ``files``: the scenario file and every file it references (see
-    scenario_bundle.scenario_files), by their absolute paths; ``settings``: a
-    JSON-able dict of the run's settings (cameras, population, generations,
-    seed, voxel size, ...).
+    scenario_bundle.scenario_files) and ``extra_files`` (the warm-start layouts,
+    say), by their absolute paths; ``settings``: a JSON-able dict of the run's
+    settings (cameras, population, generations, seed, voxel size, ...).
     """
-    return {"files": {str(path): _sha256(path.read_bytes())
-                      for path in scenario_files(scenario_path)},
+    paths = [*scenario_files(scenario_path), *(Path(p).resolve() for p in extra_files)]
+    return {"files": {str(path): _sha256(path.read_bytes()) for path in paths},
             "settings": json.loads(json.dumps(settings))}
 
 
@@ -163,6 +168,12 @@ class Checkpoint:
     arrays: dict
 
     @property
+    def extra(self) -> dict:
+        """The caller's ``extra`` arrays given to save_checkpoint (name -> ndarray)."""
+        return {name[len("extra."):]: value for name, value in self.arrays.items()
+                if name.startswith("extra.")}
+
+    @property
     def identity(self) -> dict:
         return self.state["identity"]
 
@@ -175,11 +186,13 @@ class Checkpoint:
         return self.state["n_iter"] - 1
 
 
-def save_checkpoint(folder, algorithm, history, identity):
+def save_checkpoint(folder, algorithm, history, identity, extra=None):
     """Writes ``DIR/checkpoint.npz`` (atomically) after a generation of ``algorithm``.
 
     ``history``: JSON-able rows (one per generation) kept with it; ``identity``:
-    what run_identity gave for this run.
+    what run_identity gave for this run; ``extra``: arrays of the caller's own
+    state (name -> ndarray of numbers, a repair operator's library, say), given
+    back by Checkpoint.extra.
     """
     pop = algorithm.pop
     arrays = {name: np.asarray(pop.get(name), dtype=float) for name in _ARRAYS}
@@ -192,6 +205,7 @@ def save_checkpoint(folder, algorithm, history, identity):
         else:
             other[key] = json.loads(json.dumps(values, default=_to_json))
     arrays.update({f"data.{key}": value for key, value in numeric.items()})
+    arrays.update({f"extra.{name}": np.asarray(value) for name, value in (extra or {}).items()})
     state = {"format": CHECKPOINT_FORMAT, "algorithm": type(algorithm).__name__,
              "n_iter": int(algorithm.n_iter), "n_eval": int(algorithm.evaluator.n_eval),
              "random_state": algorithm.random_state.bit_generator.state,

@@ -236,3 +236,22 @@ def test_a_critical_region_inside_solid_geometry_is_refused(files, box_model, ca
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and names["scenario"] in err
     assert "critical_regions[0]: region 'r' lies inside solid geometry in pose 'ready'" in err
+
+
+def test_a_second_optimize_into_a_locked_folder_exits_2_naming_the_holder(files, capsys):
+    import subprocess
+    import sys
+    names = files(None)
+    out = names["tmp"] + "/run"
+    hold = ("import sys, time\nfrom drake_occl.run_folder import RunLock\n"
+            "RunLock(sys.argv[1]).acquire()\nprint('locked', flush=True)\ntime.sleep(60)\n")
+    with subprocess.Popen([sys.executable, "-c", hold, out], stdout=subprocess.PIPE,
+                          text=True) as holder:
+        try:
+            assert holder.stdout.readline().strip() == "locked"
+            assert main(["optimize", names["scenario"], "--out", out]) == 2
+        finally:
+            holder.kill()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert f"optimize: {out}: is in use by another run (process {holder.pid} on " in err

@@ -106,11 +106,13 @@ def test_a_resumed_run_ends_exactly_as_an_uninterrupted_one(tmp_path, kind):
     first = algorithm_for(kind, 6)
     for _ in range(2):
         first.next()
-    save_checkpoint(tmp_path, first, [{"generation": 1}, {"generation": 2}], {"run": 1})
+    save_checkpoint(tmp_path, first, [{"generation": 1}, {"generation": 2}], {"run": 1},
+                    extra={"library": np.arange(6.0).reshape(3, 2)})
     del first
     resumed = algorithm_for(kind, 6)
     checkpoint = load_checkpoint(tmp_path)
     assert checkpoint.identity == {"run": 1} and checkpoint.generations_done == 2
+    np.testing.assert_array_equal(checkpoint.extra["library"], np.arange(6.0).reshape(3, 2))
     assert restore_checkpoint(resumed, checkpoint) == [{"generation": 1}, {"generation": 2}]
     generations = 0
     while resumed.has_next():
