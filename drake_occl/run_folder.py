@@ -22,6 +22,8 @@ checkpoint that is data (never code), and results that appear all at once.
   the run finished. A crash while writing leaves no ``pareto.json`` that points
   at missing files; a finished run is recognised byte for byte, so that
   ``--resume`` of it can report it and change nothing.
+
+:class:`RunFolder` puts these together as a run loop uses them.
 """
 
 import dataclasses
@@ -336,3 +338,53 @@ def finished_results(folder, identity) -> dict | None:
     except (OSError, ValueError, KeyError, TypeError):
         return None
     return manifest
+
+
+class RunFolder:
+    """The run folder of one optimization, as its run loop uses it.
+
+    ``identity``: run_identity of the run. Typical use::
+
+        folder = RunFolder(out, run_identity(scenario_path, settings))
+        with folder.lock:
+            if settings.resume and folder.finished():
+                ...  # report the finished run, change nothing, exit 0
+            checkpoint = folder.start(settings.resume)  # None: a new run
+            ...  # set up the algorithm; restore_checkpoint(algorithm, checkpoint)
+            while algorithm.has_next():
+                algorithm.next()
+                folder.save(algorithm, history)
+            folder.publish({"pareto.json": ..., "solutions/000.yaml": ..., ...})
+    """
+
+    # The files that mark a folder as holding a run.
+    RUN_FILES = (CHECKPOINT_FILE, PARETO_FILE, FINISHED_FILE)
+
+    def __init__(self, path, identity):
+        self.path = Path(path)
+        self.identity = identity
+        self.lock = RunLock(self.path)
+
+    def finished(self) -> dict | None:
+        """The manifest of this run when it finished and its files are unchanged."""
+        return finished_results(self.path, self.identity)
+
+    def start(self, resume) -> Checkpoint | None:
+        """The checkpoint to resume from (checked to be this run's), or None for a
+        new run in a folder that holds no run. Raises InputError otherwise."""
+        if not resume:
+            taken = [name for name in self.RUN_FILES if (self.path / name).exists()]
+            if taken:
+                raise InputError(self.path, None, f"holds another run's files "
+                                 f"({', '.join(taken)}); pass --resume to continue it or choose "
+                                 "another folder")
+            return None
+        checkpoint = load_checkpoint(self.path)
+        check_identity(self.path / CHECKPOINT_FILE, checkpoint.identity, self.identity)
+        return checkpoint
+
+    def save(self, algorithm, history, extra=None):
+        save_checkpoint(self.path, algorithm, history, self.identity, extra)
+
+    def publish(self, files):
+        publish_results(self.path, files, self.identity)

@@ -20,6 +20,7 @@ from drake_occl.errors import InputError
 from drake_occl.run_folder import (
     CHECKPOINT_FILE,
     LOCK_FILE,
+    RunFolder,
     RunLock,
     check_identity,
     finished_results,
@@ -216,3 +217,24 @@ def test_a_crash_while_publishing_never_leaves_pareto_pointing_at_missing_files(
     with pytest.raises(FileNotFoundError, match="vanished while the results were written"):
         publish_results(tmp_path, RESULTS, {"run": 3})
     assert not (tmp_path / "pareto.json").exists() and referenced_files_exist(tmp_path)
+
+
+def test_a_run_folder_starts_resumes_and_finishes(tmp_path, write_cell, cell_yaml):
+    path = write_cell(cell_yaml())
+    identity = run_identity(path, {"population": 10})
+    folder = RunFolder(tmp_path / "run", identity)
+    with folder.lock:
+        assert folder.start(resume=False) is None and folder.finished() is None
+        algorithm = algorithm_for("nsga2", 3)
+        algorithm.next()
+        folder.save(algorithm, [{"generation": 1}])
+        with pytest.raises(InputError, match=r"holds another run's files \(checkpoint.npz\)"):
+            folder.start(resume=False)
+        assert folder.start(resume=True).generations_done == 1
+        other = RunFolder(tmp_path / "run", run_identity(path, {"population": 12}))
+        with pytest.raises(InputError, match="population 10 -> 12"):
+            other.start(resume=True)
+        folder.publish(RESULTS)
+    before = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}
+    assert folder.finished() is not None and other.finished() is None
+    assert {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()} == before
