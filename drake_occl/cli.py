@@ -2,7 +2,8 @@
 
 Exit status: 0 on success, 2 on bad input or an output that cannot be written
 (one line on stderr naming the file and the field, no traceback), 1 when
-``simulate`` warned about a motion, 130 when ``optimize`` was interrupted.
+``simulate`` or ``replay`` warned about a motion, 130 when ``optimize`` was
+interrupted.
 """
 
 import argparse
@@ -136,6 +137,22 @@ def _parser():
     simulate.add_argument("--html", metavar="FILE", help="save the run as a static HTML page")
     simulate.add_argument("--graphviz", metavar="FILE",
                           help="write the simulation's Diagram as Graphviz dot")
+
+    replay = _command(commands, "replay", _replay,
+                      "detect from recorded depth images: a ROS 1 .bag or a rosbag2 folder")
+    replay.add_argument("--bag", required=True,
+                        help="ROS 1 .bag file or rosbag2 folder (sqlite3 or mcap)")
+    replay.add_argument("--topic", action="append", default=[], metavar="CAMERA=TOPIC",
+                        help="image topic of a layout camera "
+                        "(default /CAMERA/depth/image_rect_raw)")
+    replay.add_argument("--plan", help="plan file (YAML) the robots followed; the guard checks it")
+    replay.add_argument("--events", metavar="JSONL", help="write one JSON line per decision")
+    replay.add_argument("--json", action="store_true", help="print one JSON object per tick")
+    replay.add_argument("--margin", type=_number("m", above=0), default=DEFAULT_MARGIN,
+                        help=f"dilation of the swept volumes [m] (default {DEFAULT_MARGIN})")
+    replay.add_argument("--threshold", type=_number("m3", at_least=0), default=0.0,
+                        help="hidden volume [m3] in a swept volume above which to warn")
+    replay.add_argument("--html", metavar="FILE", help="save the replay as a static HTML page")
 
     inspect = _command(commands, "inspect", _inspect,
                        "show the cell, the cameras and the hidden space in meshcat")
@@ -277,7 +294,7 @@ def _simulate(args):
     from drake_occl.atomic_files import write_atomic
     from drake_occl.cell_simulation import CellSimulation
     from drake_occl.layout import load_layout
-    from drake_occl.meshcat_view import recording, show_simulation
+    from drake_occl.meshcat_view import recording, show_run
     from drake_occl.plan import load_plan
     from drake_occl.scenario import load_scenario
 
@@ -293,21 +310,78 @@ def _simulate(args):
                                 meshcat=meshcat, keep_frames=bool(show))
     if args.graphviz:
         write_atomic(args.graphviz, simulation.diagram.GetGraphvizString())
-
-    def report(decision):
-        print(f"t={decision.time:6.2f} s  {decision.robot} {decision.motion}: "
-              f"{decision.decision.upper()}  occluded {decision.occluded_m3:.4f} m3, "
-              f"out of sight {decision.out_of_sight_m3:.4f} m3 of {decision.swept_m3:.3f} m3 "
-              f"swept" + "".join(f"; {name}: {v['occluded_m3'] + v['out_of_sight_m3']:.4f} m3 "
-                                 "hidden" for name, v in decision.regions.items()))
     with recording(simulation.station) if show else contextlib.nullcontext():
-        decisions = simulation.run(on_decision=report)
+        decisions = simulation.run(on_decision=_print_decision)
         if show:
-            show_simulation(meshcat, simulation, layout, scenario)
+            show_run(meshcat, layout, scenario, simulation.recorder.frames, simulation.detector,
+                     simulation.guard, simulation.decisions())
     if args.events:
         write_atomic(args.events, "".join(json.dumps(d.as_dict()) + "\n" for d in decisions))
     if show:
         _finish_meshcat(meshcat, args.html, serve=args.meshcat)
+    return 1 if any(d.decision == "warn" for d in decisions) else 0
+
+
+def _print_decision(decision):
+    print(f"t={decision.time:6.2f} s  {decision.robot} {decision.motion}: "
+          f"{decision.decision.upper()}  occluded {decision.occluded_m3:.4f} m3, "
+          f"out of sight {decision.out_of_sight_m3:.4f} m3 of {decision.swept_m3:.3f} m3 "
+          f"swept" + "".join(f"; {name}: {v['occluded_m3'] + v['out_of_sight_m3']:.4f} m3 "
+                             "hidden" for name, v in decision.regions.items()))
+
+
+def _replay(args):
+    import contextlib
+
+    from drake_occl.atomic_files import write_atomic
+    from drake_occl.layout import load_layout
+    from drake_occl.meshcat_view import recording, show_run
+    from drake_occl.plan import load_plan
+    from drake_occl.recording import DEFAULT_TOPIC, DepthRecording
+    from drake_occl.replay import Replay
+    from drake_occl.scenario import load_scenario
+
+    for option, path in (("--events", args.events), ("--html", args.html)):
+        _check_output(option, path)
+    layout = load_layout(args.layout)
+    plan = load_plan(args.plan) if args.plan else None
+    names = [c.name for c in layout.cameras]
+    topics = {name: DEFAULT_TOPIC.format(camera=name) for name in names}
+    for entry in args.topic:
+        name, _, topic = entry.partition("=")
+        if name not in topics or not topic:
+            raise InputError("--topic", None, f"expected CAMERA=TOPIC with a camera of the "
+                             f"layout {names}, got '{entry}'")
+        topics[name] = topic
+    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
+                             max_voxels=args.max_voxels)
+    meshcat = _start_meshcat() if args.html else None
+    replay = Replay(scenario, layout, DepthRecording(args.bag, topics, scenario.camera,
+                                                     scenario.downsample),
+                    plan, args.plan or "<plan>", args.margin, args.threshold, meshcat=meshcat,
+                    keep_frames=bool(args.html))
+
+    def report(tick):
+        if args.json:
+            print(json.dumps(tick.as_dict(with_decisions=plan is not None)), flush=True)
+            return
+        stale = f"  stale (no frame for over {replay.stale_after:.2f} s, sees nothing): " \
+            f"{', '.join(tick.stale)}" if tick.stale else ""
+        print(f"t={tick.time:6.2f} s  covered {tick.covered_m3:.4f} m3, occluded "
+              f"{tick.occluded_m3:.4f} m3, out of sight {tick.out_of_sight_m3:.4f} m3, "
+              f"uncovered {tick.uncovered_pct:.2f} %{stale}")
+        for decision in tick.decisions:
+            _print_decision(decision)
+    with recording(replay.station) if args.html else contextlib.nullcontext():
+        ticks = replay.run(on_tick=report)
+        if args.html:
+            show_run(meshcat, layout, scenario, replay.frames, replay.detector, replay.guard,
+                     replay.decisions())
+    decisions = [d for tick in ticks for d in tick.decisions]
+    if args.events:
+        write_atomic(args.events, "".join(json.dumps(d.as_dict()) + "\n" for d in decisions))
+    if args.html:
+        _finish_meshcat(meshcat, args.html, serve=False)
     return 1 if any(d.decision == "warn" for d in decisions) else 0
 
 

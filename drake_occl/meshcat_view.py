@@ -141,15 +141,14 @@ def show_poses(meshcat, scenario, layout, pose_sets, show_covered=False):
     return points
 
 
-def show_simulation(meshcat, simulation, layout, scenario, max_frames=40):
-    """After CellSimulation.run (with a meshcat and ``keep_frames``): the labels over
-    time (at most ``max_frames`` of the recorded camera frames) and the guard's
-    decisions, in the recording ``recording(simulation.station)`` made."""
-    grid = simulation.detector.grid
-    draw_cameras(meshcat, layout, simulation.detector.camera_model)
+def show_run(meshcat, layout, scenario, frames, detector, guard, decisions, max_frames=40):
+    """After a simulation or a replay (in the recording ``recording`` made of its
+    station): the labels over time, at most ``max_frames`` of ``frames`` ((time,
+    labels) pairs), and the ``guard``'s ``decisions`` on each motion's checked space."""
+    grid = detector.grid
+    draw_cameras(meshcat, layout, detector.camera_model)
     draw_regions(meshcat, scenario.critical_regions)
     look_at_workspace(meshcat, grid)
-    frames = simulation.recorder.frames
     step = max(1, int(np.ceil(len(frames) / max_frames)))
     shown = frames[::step]
     paths = [f"/voxels/{k:03d}_t{time:.1f}" for k, (time, _) in enumerate(shown)]
@@ -157,14 +156,14 @@ def show_simulation(meshcat, simulation, layout, scenario, max_frames=40):
         draw_voxels(meshcat, path, grid, labels)
     animate_frames(meshcat, paths, [time for time, _ in shown])
     # A robot's motions never overlap, so (robot, start) names one motion.
-    decisions = {(d.robot, d.time): d for d in simulation.decisions()}
-    for index, motion in enumerate(simulation.guard.motions):
+    decisions = {(d.robot, d.time): d for d in decisions}
+    for index, motion in enumerate(guard.motions):
         decision = decisions.get((motion.robot, motion.start))
         if decision is None:  # the plan's duration ended before this motion
             continue
         rgb = (1.0, 0.1, 0.1) if decision.decision == "warn" else (0.1, 0.9, 0.2)
         path = f"/guard/{index:02d}_{motion.robot}_{motion.name}_{decision.decision}"
-        draw_points(meshcat, path, grid.centres_of(np.flatnonzero(simulation.guard.swept[index])),
+        draw_points(meshcat, path, grid.centres_of(np.flatnonzero(guard.swept[index])),
                     rgb, grid.size * 0.6)
         meshcat.SetProperty(path, "visible", False, 0.0)
         meshcat.SetProperty(path, "visible", True, motion.start)

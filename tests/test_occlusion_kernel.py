@@ -14,6 +14,7 @@ from drake_occl.occlusion_kernel import (
     classify_voxels,
 )
 from drake_occl.voxel_grid import VoxelGrid
+from tests.box_geometry import shadow_bounds
 
 HALF_FOV_X, HALF_FOV_Y = np.radians(40), np.radians(29)
 Z_NEAR, Z_FAR = 0.1, 5.0
@@ -54,10 +55,6 @@ def box_halfspaces(lo, hi):
     return np.array(rows)
 
 
-def camera_frame_coordinates(X_WC, points):
-    return (points - X_WC.translation()) @ X_WC.rotation().matrix()
-
-
 def test_one_camera_in_an_empty_cell_sees_exactly_its_frustum(load_cell):
     scenario = empty_cell(load_cell)
     X_WC = camera_pose_in_world([-0.5, 1.0, 1.3], np.radians(10), np.radians(25))
@@ -87,17 +84,6 @@ def test_one_camera_in_an_empty_cell_sees_exactly_its_frustum(load_cell):
     assert np.all(labels[clearly_out] == OUT_OF_SIGHT)
 
 
-def ray_hits_box(origin, targets, lo, hi):
-    """Slab test for rays origin + t (target - origin): (t_enter, t_exit) per target."""
-    direction = targets - origin
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1 = (lo - origin) / direction
-        t2 = (hi - origin) / direction
-    t_enter = np.nanmax(np.minimum(t1, t2), axis=1)
-    t_exit = np.nanmin(np.maximum(t1, t2), axis=1)
-    return t_enter, t_exit
-
-
 BOX_CENTRE = np.array([1.0, 1.0, 0.8])
 BOX_SIZE = np.array([0.4, 0.5, 0.3])
 
@@ -110,48 +96,22 @@ def box_cell(load_cell, box_model):
                        X_PC: {{translation: {BOX_CENTRE.tolist()}}}}}}}]""")
 
 
-def shadow_bounds(grid, X_WC, model_f, rendered_f):
-    """(exact, may, must): independent predictions of one camera's shadow of the box.
-
-    exact: the segment from the camera to the voxel centre meets the box.
-    A voxel's pooled pixel holds the nearest depth of rendered rays within one
-    low-resolution plus one rendered pixel of the voxel's ray (min-pooling blocks
-    plus rasterization), i.e. within dxy = 1/f_low + 1/f_rendered in image
-    coordinates, so within e = z_max * |dxy| in space at the box. Hence
-    may (superset): the voxel's ray meets the box grown by e, beyond its nearest depth;
-    must (subset): the ray meets the box shrunk by e, beyond its farthest depth plus
-    the tolerance.
-    """
-    centres = grid.centres()
-    o = X_WC.translation()
-    lo, hi = BOX_CENTRE - BOX_SIZE / 2, BOX_CENTRE + BOX_SIZE / 2
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])])
-    box_z = camera_frame_coordinates(X_WC, corners)[:, 2]
-    dxy = np.hypot(1 / model_f[0] + 1 / rendered_f[0], 1 / model_f[1] + 1 / rendered_f[1])
-    e = box_z.max() * dxy
-    z_voxel = camera_frame_coordinates(X_WC, centres)[:, 2]
-    t_in, t_out = ray_hits_box(o, centres, lo, hi)
-    exact = (t_in <= t_out) & (t_out > 0) & (t_in <= 1)
-    t_in, t_out = ray_hits_box(o, centres, lo - e, hi + e)
-    may = (t_in <= t_out) & (t_out > 0) & (z_voxel > box_z.min())
-    t_in, t_out = ray_hits_box(o, centres, lo + e, hi - e)
-    must = (t_in <= t_out) & (t_out > 0) & (z_voxel > box_z.max() + grid.size / 2)
-    return exact, may, must
-
-
-def focal_lengths(scenario):
+def box_shadow(grid, X_WC, scenario):
+    """shadow_bounds of the box for a camera of the scenario's model: rays within one
+    low-resolution plus one rendered pixel (min-pooling blocks plus rasterization)."""
     from drake_occl.depth_camera import DepthCameraModel
     model = DepthCameraModel.from_camera_config(scenario.camera, scenario.downsample)
     sx, sy = model.width / model.rendered_width, model.height / model.rendered_height
-    return (model.fx, model.fy), (model.fx / sx, model.fy / sy)
+    spread = np.hypot(1 / model.fx + sx / model.fx, 1 / model.fy + sy / model.fy)
+    return shadow_bounds(grid, X_WC, BOX_CENTRE - BOX_SIZE / 2, BOX_CENTRE + BOX_SIZE / 2,
+                         spread)
 
 
 def test_a_box_casts_the_shadow_that_ray_casting_predicts(load_cell, box_model):
     scenario = box_cell(load_cell, box_model)
     X_WC = camera_pose_in_world([-0.4, 1.1, 1.1], 0.0, np.radians(12))
     grid, labels = labels_of(scenario, [X_WC])
-    exact, may, must = shadow_bounds(grid, X_WC, *focal_lengths(scenario))
+    exact, may, must = box_shadow(grid, X_WC, scenario)
     occluded = labels == OCCLUDED
     assert np.all(occluded[must]), "voxels surely behind the box must be occluded"
     assert not np.any(occluded & ~may), "voxels surely clear of the box must not be occluded"
@@ -167,9 +127,8 @@ def test_a_second_camera_sees_behind_the_box(load_cell, box_model):
     back = camera_pose_in_world([3.5, 0.9, 1.4], np.pi, np.radians(20))
     grid, one = labels_of(scenario, [front])
     _, two = labels_of(scenario, [front, back])
-    focal = focal_lengths(scenario)
-    _, _, must_front = shadow_bounds(grid, front, *focal)
-    _, may_back, _ = shadow_bounds(grid, back, *focal)
+    _, _, must_front = box_shadow(grid, front, scenario)
+    _, may_back, _ = box_shadow(grid, back, scenario)
     # In the back camera's frustum (with a margin) and clear of its shadow.
     distances = grid.centres() @ frustum_halfspaces(back)[:, :3].T + frustum_halfspaces(back)[:, 3]
     seen_by_back = np.all(distances < -grid.size, axis=1) & ~may_back
