@@ -82,16 +82,64 @@ def save_mesh(mesh, path):
 
 
 def decimate(mesh, max_triangles):
-    """The mesh with at most ``max_triangles`` triangles (quadric decimation)."""
+    """The mesh with at most ``max_triangles`` triangles.
+
+    Quadric edge collapse (fast-simplification) first. It refuses to make thin
+    triangles thinner, so on CAD meshes of long slivers (a finely faceted
+    cylinder) it stops far above the budget, and it can drop small parts of a mesh
+    of several parts; when it misses the budget or the mesh's bounding box moves
+    by more than 1 % of its size, vertex clustering merges the vertices in each
+    cell of the finest grid that meets the budget instead (the shape moves by
+    less than a cell's diagonal).
+    """
     import fast_simplification
     import trimesh
 
     if len(mesh.faces) <= max_triangles:
         return mesh
+    merged = mesh.copy()
+    # Readers keep the corners of triangles apart (by normals too): collapses need shared edges.
+    merged.merge_vertices(merge_tex=True, merge_norm=True)
     points, faces = fast_simplification.simplify(
-        np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64),
+        np.asarray(merged.vertices, dtype=np.float64), np.asarray(merged.faces, dtype=np.int64),
         target_count=int(max_triangles))
+    bounds = np.array([points[np.unique(faces)].min(axis=0), points[np.unique(faces)].max(axis=0)])
+    if (len(faces) > max_triangles
+            or np.abs(bounds - merged.bounds).max() > 0.01 * merged.extents.max()):
+        points, faces = _cluster_to_budget(merged.vertices, merged.faces, max_triangles)
     return trimesh.Trimesh(points, faces, process=True)
+
+
+def _cluster_to_budget(points, faces, max_triangles):
+    points, faces = np.asarray(points), np.asarray(faces)
+    """(points, faces) clustered on the finest grid (bisected cell size) that leaves at
+    most ``max_triangles`` triangles."""
+    lo, hi = 0.0, float(np.ptp(points, axis=0).max())
+    best = _clustered(points, faces, hi)
+    for _ in range(30):
+        cell = (lo + hi) / 2
+        candidate = _clustered(points, faces, cell)
+        if len(candidate[1]) <= max_triangles:
+            best, hi = candidate, cell
+        else:
+            lo = cell
+    return best
+
+
+def _clustered(points, faces, cell):
+    """Vertices merged per grid cell of edge ``cell`` (at their mean), degenerate and
+    repeated triangles dropped, orientation kept."""
+    _, cluster = np.unique(np.floor(points / cell).astype(np.int64), axis=0, return_inverse=True)
+    cluster = cluster.ravel()
+    counts = np.bincount(cluster)
+    centres = np.zeros((len(counts), 3))
+    np.add.at(centres, cluster, points)
+    centres /= counts[:, None]
+    merged = cluster[faces]
+    merged = merged[(merged[:, 0] != merged[:, 1]) & (merged[:, 1] != merged[:, 2])
+                    & (merged[:, 0] != merged[:, 2])]
+    _, first = np.unique(np.sort(merged, axis=1), axis=0, return_index=True)
+    return centres, merged[np.sort(first)]
 
 
 def convert_mesh(source, target, max_triangles=None) -> ConvertedMesh:

@@ -22,7 +22,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_occl.atomic_files import write_atomic
 from drake_occl.cell_diagram import check_visible_geometry
 from drake_occl.errors import InputError
-from drake_occl.mesh_conversion import convert_mesh
+from drake_occl.mesh_conversion import convert_mesh, load_mesh
 from drake_occl.model_meshes import DRAKE_NAMESPACE, mesh_references, parse_model, write_model
 from drake_occl.model_packages import (
     add_model_packages,
@@ -104,7 +104,6 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
     _add_filter_groups(root, matrix.pairs())
     ElementTree.indent(tree, space="  ")
     write_model(tree, urdf_out)
-    plant, context, instance, keep = _load(urdf_out, package_xml, root_link)  # filters parse
     height, reach = _height_and_reach(plant, context, plant.GetBodyByName(root_link, instance),
                                       positions)
     return ImportedRobot(
@@ -247,11 +246,11 @@ def _height_and_reach(plant, context, root, positions):
 
 
 def _shape_points(shape):
-    """(k, 3) points in a shape's frame whose hull holds it (a mesh's hull vertices,
-    a primitive's bounding box corners)."""
+    """(k, 3) points in a shape's frame whose hull holds it (a mesh's vertices, a
+    primitive's bounding box corners). Mesh vertices come from the file: Drake's
+    own convex hull takes seconds on a mesh of many thousand triangles."""
     if isinstance(shape, Mesh | Convex):
-        hull = shape.GetConvexHull()
-        return np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+        return load_mesh(shape.source().path()).vertices * np.asarray(shape.scale3())
     try:
         _, half = primitive_extent(shape)
     except TypeError:  # a half space or another unbounded shape

@@ -67,3 +67,17 @@ def test_bad_mesh_files_name_the_file(tmp_path):
     (tmp_path / "part.3ds").write_bytes(b"\0")
     with pytest.raises(InputError, match="unsupported mesh format '.3ds'"):
         load_mesh(tmp_path / "part.3ds")
+
+
+def test_decimation_of_slivers_and_small_parts_keeps_every_part(tmp_path):
+    # A finely faceted cylinder (long slivers, which quadric collapse will not thin)
+    # and a small box on top: CAD output that the collapse alone gets wrong.
+    cylinder = trimesh.creation.cylinder(radius=0.05, height=0.4, sections=1500)
+    box = trimesh.creation.box([0.04, 0.04, 0.04])
+    box.apply_translation([0, 0, 0.3])
+    trimesh.util.concatenate([cylinder, box]).export(str(tmp_path / "part.stl"))
+    converted = convert_mesh(tmp_path / "part.stl", tmp_path / "part.obj", max_triangles=300)
+    assert converted.triangles_in == 6012 and converted.triangles_out <= 300
+    lo, hi = drake_hull_bounds(converted.path)
+    np.testing.assert_allclose(lo, [-0.05, -0.05, -0.2], atol=0.01)
+    np.testing.assert_allclose(hi, [0.05, 0.05, 0.32], atol=0.01)
