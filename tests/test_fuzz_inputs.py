@@ -7,7 +7,8 @@ by NaN, infinities, strings, lists; lines dropped, doubled, swapped or tab
 indented; keys misspelt; files cut short) and runs, in process, commands that
 stop soon after loading: ``optimize`` into the existing results folder (refused,
 as it holds a run), and ``detect`` / ``simulate`` with ``--max-voxels 1`` (the
-layout and plan load first; a valid one then stops at the voxel budget).
+layout and plan load first; a valid one then stops at the voxel budget). The
+slow test runs ``detect`` and ``simulate`` to their end on what loads.
 """
 
 import random
@@ -19,7 +20,7 @@ import pytest
 from drake_occl.cli import main
 from tests.test_bad_inputs import LAYOUT, PLAN, SCENARIO
 
-# How many mutations CI runs in `make test`; the slow test runs many more.
+# How many mutations `make test` runs; the slow test runs more, through whole commands.
 MUTATIONS = 300
 NUMBER = re.compile(r"(?<![\w.])-?\d+(\.\d+)?(?![\w.])")
 KEY = re.compile(r"\b([a-z_]+):")
@@ -73,7 +74,10 @@ def results(tmp_path):
     return folder
 
 
-def run_mutations(count, seed, tmp_path, results, capsys):
+def run_mutations(count, seed, tmp_path, results, capsys, whole=False):
+    """Runs ``count`` mutations; ``whole``: detect and simulate run to their end on
+    files that load (else they stop at a voxel budget of 1). Returns the count
+    of each exit status."""
     rng = random.Random(seed)
     before = snapshot(results)
     base = {"scenario": SCENARIO, "layout": LAYOUT, "plan": PLAN}
@@ -85,17 +89,20 @@ def run_mutations(count, seed, tmp_path, results, capsys):
         for key, path in paths.items():
             path.write_text(texts[key])
         files = {key: str(path) for key, path in paths.items()}
-        argv = {"scenario": ["optimize", files["scenario"], "--out", str(results)],
-                "layout": ["detect", files["scenario"], "--layout", files["layout"],
-                           "--max-voxels", "1"],
-                "plan": ["simulate", files["scenario"], "--layout", files["layout"], "--plan",
-                         files["plan"], "--max-voxels", "1"]}[target]
-        status = main(argv)
-        out, err = capsys.readouterr()
-        context = f"mutation {k} of the {target} file:\n{texts[target]}\nstderr: {err}"
-        assert status in (0, 1, 2), context
-        assert err.count("\n") <= 1 and "Traceback" not in err, context
-        statuses[status] = statuses.get(status, 0) + 1
+        budget = [] if whole else ["--max-voxels", "1"]
+        detect = ["detect", files["scenario"], "--layout", files["layout"], *budget]
+        commands = {"scenario": [["optimize", files["scenario"], "--out", str(results)]] +
+                                ([detect] if whole else []),
+                    "layout": [detect],
+                    "plan": [["simulate", files["scenario"], "--layout", files["layout"],
+                              "--plan", files["plan"], *budget]]}[target]
+        for argv in commands:
+            status = main(argv)
+            out, err = capsys.readouterr()
+            context = f"mutation {k} of the {target} file:\n{texts[target]}\nstderr: {err}"
+            assert status in (0, 1, 2), context
+            assert err.count("\n") <= 1 and "Traceback" not in err, context
+            statuses[status] = statuses.get(status, 0) + 1
     assert snapshot(results) == before
     return statuses
 
@@ -106,5 +113,6 @@ def test_mutated_files_end_in_0_1_or_2_and_leave_results_alone(tmp_path, results
 
 
 @pytest.mark.slow
-def test_many_more_mutations(tmp_path, results, capsys):
-    run_mutations(3000, 1, tmp_path, results, capsys)
+def test_mutations_through_whole_commands(tmp_path, results, capsys):
+    statuses = run_mutations(600, 1, tmp_path, results, capsys, whole=True)
+    assert statuses.get(0, 0) > 0  # some mutations leave valid files, which run to the end
