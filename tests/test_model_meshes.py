@@ -136,3 +136,25 @@ def test_an_stl_crate_hides_what_the_same_primitive_box_hides(write_cell, tmp_pa
     assert primitive["occluded_m3"] > 0.1 and primitive["out_of_sight_m3"] > 0.1
     for key in ("occluded_m3", "out_of_sight_m3"):
         assert mesh[key] == pytest.approx(primitive[key], rel=0.01)
+
+
+def test_an_sdf_with_stl_meshes_and_a_missing_package_xml(load_cell, tmp_path):
+    trimesh.creation.box([0.4, 0.4, 1.0]).export(str(tmp_path / "post.stl"))
+    (tmp_path / "post.sdf").write_text("""<?xml version="1.0"?>
+        <sdf version="1.9"><model name="post"><link name="body">
+          <visual name="v"><geometry><mesh><uri>post.stl</uri></mesh></geometry></visual>
+          <collision name="c"><geometry><mesh><uri>post.stl</uri></mesh></geometry></collision>
+        </link></model></sdf>""")
+    scenario = load_cell("""
+        directives:
+          - add_model: {name: post, file: post.sdf}
+          - add_weld: {parent: world, child: post::body, X_PC: {translation: [0, 0, 0.5]}}
+        """)
+    assert scenario.directives[0].add_model.file.endswith("/post.sdf")
+    assert "post.stl" not in Path(scenario.directives[0].add_model.file[7:]).read_text()
+    cell = build_cell_diagram(scenario, ["down"])
+    context = cell.create_context()
+    cell.set_camera_poses(context, [camera_pose_in_world([0, 0, 2.0], 0.0, np.pi / 2)])
+    assert cell.render_depth(context, 0)[240, 320] == pytest.approx(1.0, abs=1e-3)
+    with pytest.raises(InputError, match=r"package_xmls\[0\]: no such file"):
+        load_cell("package_xmls: [nowhere/package.xml]\n")
