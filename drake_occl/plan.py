@@ -31,7 +31,8 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_occl import validation
 from drake_occl.errors import InputError
-from drake_occl.model_packages import add_model_packages, model_file_url
+from drake_occl.model_meshes import drake_ready_model
+from drake_occl.model_packages import add_model_packages, model_file_url, resolve_model_url
 from drake_occl.path_guard import GuardedMotion
 from drake_occl.poses import PoseResolver, robot_names
 from drake_occl.yaml_files import first_line, load_typed
@@ -119,7 +120,9 @@ def load_plan(path) -> Plan:
         if any(b <= a for a, b in zip(times, times[1:])):
             raise InputError(path, f"{field}.waypoints",
                              f"expected waypoints at increasing times, got {times}")
-        intruder.model = model_file_url(intruder.model, path.parent, path, f"{field}.model")
+        url = model_file_url(intruder.model, path.parent, path, f"{field}.model")
+        local = resolve_model_url(url, path.parent, path, f"{field}.model")
+        intruder.model = drake_ready_model(url, local)  # STL or DAE meshes converted (cached)
         _check_model_parses(intruder.model, path, f"{field}.model")
     return plan
 

@@ -158,3 +158,15 @@ def test_an_sdf_with_stl_meshes_and_a_missing_package_xml(load_cell, tmp_path):
     assert cell.render_depth(context, 0)[240, 320] == pytest.approx(1.0, abs=1e-3)
     with pytest.raises(InputError, match=r"package_xmls\[0\]: no such file"):
         load_cell("package_xmls: [nowhere/package.xml]\n")
+
+
+def test_an_intruder_given_as_stl_is_converted(tmp_path):
+    from drake_occl.plan import load_plan
+    worker = trimesh.creation.cylinder(radius=0.25, height=1.75)
+    worker.apply_translation([0, 0, 0.875])
+    worker.export(str(tmp_path / "worker.stl"))
+    (tmp_path / "plan.yaml").write_text(
+        "intruders: [{name: worker, model: worker.stl, waypoints: [{time: 0, xy: [0, 0]}]}]\n")
+    model = load_plan(tmp_path / "plan.yaml").intruders[0].model
+    assert model.startswith("file://") and model.endswith("/worker.obj")
+    assert trimesh.load(model[len("file://"):]).bounds[1][2] == pytest.approx(1.75)

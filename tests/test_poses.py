@@ -213,3 +213,16 @@ scenarios: [{{name: s, random: {{count: 40, seed: 3}}}}]
     assert cell.robots == ["spinner"]
     angles = np.array([p.q[0] for p in scenario_poses(cell, scenario)["s"]])
     assert np.all(np.abs(angles) <= np.pi) and angles.min() < -2.5 and angles.max() > 2.5
+
+
+def test_an_unbounded_sliding_joint_is_named(load_cell, tmp_path):
+    (tmp_path / "rail.urdf").write_text(SPINNER_URDF.replace('type="continuous"',
+                                                             'type="prismatic"'))
+    scenario = load_cell(f"""
+directives:
+  - add_model: {{name: rail, file: {(tmp_path / "rail.urdf").as_uri()}}}
+  - add_weld: {{parent: world, child: rail::base, X_PC: {{translation: [0, 0, 0.1]}}}}
+scenarios: [{{name: s, random: {{count: 1, seed: 3}}}}]
+""")
+    with pytest.raises(InputError, match="joint 'spin' of 'rail' has no limits"):
+        scenario_poses(build_cell_diagram(scenario, []), scenario)
