@@ -25,12 +25,14 @@ def simulate(plan_path, scenario=CELL, layout=MANUAL_6, plan=None, **kwargs):
     return simulation, simulation.run()
 
 
+@pytest.mark.slow
 def test_all_clear_plan_is_clear():
     _, decisions = simulate(PLANS / "all_clear.yaml")
     assert len(decisions) == 6 and {d.decision for d in decisions} == {"clear"}
     assert all(d.swept_m3 > 0.05 for d in decisions)
 
 
+@pytest.mark.slow
 def test_the_person_hides_exactly_one_motion():
     _, decisions = simulate(PLANS / "person_hides_path.yaml")
     assert [(d.robot, d.motion, d.decision) for d in decisions] == [
