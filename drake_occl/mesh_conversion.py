@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_occl.atomic_files import write_atomic
 from drake_occl.errors import InputError
 from drake_occl.yaml_files import first_line
 
@@ -66,17 +67,17 @@ def load_mesh(path):
 
 def save_mesh(mesh, path):
     """Writes a z-up mesh as ``.obj`` (vertex normals, no material) or ``.gltf``
-    (one self-contained file, turned y-up as glTF requires)."""
+    (one self-contained file, turned y-up as glTF requires), atomically: processes
+    sharing a cache never read half a mesh."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".gltf":
         from trimesh.exchange.gltf import export_gltf
         y_up = mesh.copy()
         y_up.apply_transform(_homogeneous(_Y_UP_TO_Z_UP.T))
-        files = export_gltf(y_up, embed_buffers=True)
-        path.write_bytes(files["model.gltf"])
+        write_atomic(path, export_gltf(y_up, embed_buffers=True)["model.gltf"])
     elif path.suffix == ".obj":
-        mesh.export(str(path), file_type="obj", include_normals=True, include_texture=False)
+        write_atomic(path, mesh.export(file_type="obj", include_normals=True,
+                                       include_texture=False))
     else:
         raise ValueError(f"can only write .obj or .gltf, not '{path.suffix}'")
 

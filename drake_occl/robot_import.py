@@ -30,7 +30,12 @@ from drake_occl.model_packages import (
     make_package_map,
 )
 from drake_occl.poses import joint_positions, sampling_limits
-from drake_occl.self_collision import collision_matrix, srdf_disabled_pairs
+from drake_occl.self_collision import (
+    SAMPLES,
+    CollisionMatrix,
+    collision_matrix,
+    srdf_disabled_pairs,
+)
 from drake_occl.voxel_occupancy import primitive_extent
 from drake_occl.yaml_files import first_line
 
@@ -57,15 +62,18 @@ class ImportedRobot:
     meshes: int
     triangles_in: int
     triangles_out: int
-    matrix: object  # self_collision.CollisionMatrix
+    matrix: CollisionMatrix
     height: float  # top of the geometry at the zero configuration [m]
     reach: float  # largest horizontal distance of the geometry from the base axis [m]
-    joints: list  # (name, lower, upper, sampled in [-pi, pi])
+    joints: list  # (name, lower, upper, continuous): limits [rad or m], [-pi, pi] if continuous
 
 
 def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_format="obj",
-                 samples=None) -> ImportedRobot:
-    """Writes the package ``out`` for the URDF ``urdf``; see the module docstring."""
+                 samples=SAMPLES) -> ImportedRobot:
+    """Writes the package ``out`` for the URDF ``urdf``; see the module docstring.
+
+    ``samples``: the configurations sampled for the self-collision filters.
+    """
     urdf, out = Path(urdf), Path(out)
     tree = parse_model(urdf)
     root = tree.getroot()
@@ -81,7 +89,7 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
     for reference in mesh_references(root, urdf, package_map):
         key = (reference.path, reference.role)
         if key not in converted:
-            target = _mesh_target(out, reference, mesh_format, set(converted.values()))
+            target = _mesh_target(reference, mesh_format, set(converted.values()))
             result = convert_mesh(reference.path, out / target,
                                   max_triangles if reference.role == "visual" else None)
             triangles_in += result.triangles_in
@@ -95,12 +103,11 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
     write_model(tree, urdf_out)
 
     root_link = _root_link(root)
-    plant, context, instance, keep = _load(urdf_out, package_xml, root_link)
+    plant, context, instance, _owners = _load(urdf_out, package_xml, root_link)
     links = {plant.get_body(b).name() for b in plant.GetBodyIndices(instance)}
     srdf_pairs = srdf_disabled_pairs(srdf, links) if srdf is not None else []
-    options = {} if samples is None else {"samples": samples}
-    matrix, positions = collision_matrix(plant, context, instance, srdf_pairs,
-                                         source=str(urdf), **options)
+    matrix, positions = collision_matrix(plant, context, instance, srdf_pairs, samples,
+                                         source=str(urdf))
     _add_filter_groups(root, matrix.pairs())
     ElementTree.indent(tree, space="  ")
     write_model(tree, urdf_out)
@@ -158,7 +165,7 @@ def _check_out_folder(out, name):
                          "folder (or that of an earlier import of the same robot)")
 
 
-def _mesh_target(out, reference, mesh_format, taken):
+def _mesh_target(reference, mesh_format, taken):
     """A free relative path meshes/<role>/<stem>.<format> for a converted mesh."""
     stem, k = reference.path.stem, 1
     while True:
@@ -169,8 +176,9 @@ def _mesh_target(out, reference, mesh_format, taken):
 
 
 def _load(urdf, package_xml, root_link):
-    """(plant, plant context, instance, diagram) of a URDF welded at its root link in
-    a plant with a SceneGraph (the diagram owns the context)."""
+    """(plant, plant context, instance, owners) of a URDF welded at its root link in
+    a plant with a SceneGraph; keep ``owners`` (the diagram and its root context)
+    while using the plant context."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     parser = Parser(plant)
