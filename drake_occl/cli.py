@@ -99,10 +99,26 @@ def _parser():
     optimize.add_argument("--population", type=int, help="(optimizer.population)")
     optimize.add_argument("--seed", type=_whole(validation.seed), help="(optimizer.seed)")
     optimize.add_argument("--workers", type=_whole(at_least=1), default=1,
-                          help="evaluate each generation in this many processes (at most the "
+                          help="render new cameras in this many processes (at most the "
                           "machine's processors)")
     optimize.add_argument("--dask", metavar="ADDRESS",
-                          help="evaluate on the Dask cluster whose scheduler is at ADDRESS")
+                          help="render new cameras on the Dask cluster whose scheduler is at "
+                          "ADDRESS")
+    optimize.add_argument("--candidates", type=_whole(at_least=1),
+                          help="candidate cameras rendered up front for the seeding search "
+                          "(optimizer.candidates)")
+    optimize.add_argument("--densify-cameras", type=_whole(at_least=0),
+                          help="new cameras added to the library around the best layouts during "
+                          "NSGA-II (optimizer.densify_cameras)")
+    optimize.add_argument("--refine-cameras", type=_whole(at_least=0),
+                          help="new cameras the final refinement may render "
+                          "(optimizer.refine_cameras; 0: no refinement)")
+    optimize.add_argument("--target-uncovered", type=_number("%", above=0, at_most=100),
+                          metavar="PCT",
+                          help="find the fewest cameras keeping every scenario at or below PCT "
+                          "%% uncovered (one run per count, in DIR/cameras_K)")
+    optimize.add_argument("--max-cameras", type=_whole(at_least=1), default=8,
+                          help="with --target-uncovered, the most cameras to try (default 8)")
     optimize.add_argument("--resume", action="store_true",
                           help="continue the run whose checkpoint is in --out")
     optimize.add_argument("--single", metavar="NAME",
@@ -206,7 +222,7 @@ def _detect(args):
     layout = load_layout(args.layout)  # the small file first
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
-    evaluator = LayoutEvaluator(scenario, len(layout.cameras))
+    evaluator = LayoutEvaluator(scenario)
     results = evaluator.evaluate_layout(layout, keep_labels=bool(args.map))
     if args.map:
         if not results:
@@ -224,7 +240,11 @@ def _detect(args):
 
 
 def _optimize(args):
-    from drake_occl.optimization import OptimizationSettings, run_optimization
+    from drake_occl.optimization import (
+        OptimizationSettings,
+        run_minimum_cameras,
+        run_optimization,
+    )
     from drake_occl.run_folder import RunLock
 
     out = Path(args.out)
@@ -240,11 +260,15 @@ def _optimize(args):
         scenario=args.scenario, out=args.out, cameras=args.cameras,
         generations=args.generations, population=args.population, seed=args.seed,
         voxel_size=args.voxel_size, workers=args.workers, dask=args.dask, resume=args.resume,
-        single=args.single, warm_start=args.warm_start)
+        single=args.single, warm_start=args.warm_start, candidates=args.candidates,
+        densify_cameras=args.densify_cameras, refine_cameras=args.refine_cameras)
+    progress = lambda line: print(line, file=sys.stderr)  # noqa: E731
     try:
         with RunLock(out):  # one run at a time in a folder
-            pareto = run_optimization(settings,
-                                      progress=lambda line: print(line, file=sys.stderr))
+            if args.target_uncovered is not None:
+                return _report_minimum(run_minimum_cameras(
+                    settings, args.target_uncovered, args.max_cameras, progress), args.out)
+            pareto = run_optimization(settings, progress=progress)
     except KeyboardInterrupt:
         print(f"drake-occl optimize: interrupted; {args.out} holds the last generation's "
               "checkpoint: continue with --resume", file=sys.stderr)
@@ -260,8 +284,26 @@ def _optimize(args):
     return 0
 
 
+def _report_minimum(summary, out):
+    """Prints what run_minimum_cameras found; 1 when no count reached the target."""
+    for count in summary["counts"]:
+        figures = ("no feasible layout" if count["uncovered_pct"] is None else ", ".join(
+            f"{n} {p:.2f} %" for n, p in count["uncovered_pct"].items()))
+        print(f"{count['cameras']} cameras: {'reached' if count['reached'] else 'not reached'}"
+              f" ({figures})")
+    target = summary["target_uncovered_pct"]
+    if summary["cameras_needed"] is None:
+        print(f"drake-occl optimize: even {summary['max_cameras']} cameras do not keep every "
+              f"scenario at or below {target:g} % uncovered with the critical regions met; "
+              "raise --max-cameras or the target", file=sys.stderr)
+        return 1
+    print(f"{summary['cameras_needed']} cameras needed for {target:g} % uncovered: "
+          f"{out}/selected.yaml ({summary['selected_file']})")
+    return 0
+
+
 def _report(args):
-    from drake_occl.evaluation import LayoutEvaluator, unseen_random_poses
+    from drake_occl.evaluation import LayoutEvaluator
     from drake_occl.layout import load_layout
     from drake_occl.reports import table1_json, table1_text
     from drake_occl.scenario import load_scenario
@@ -269,18 +311,14 @@ def _report(args):
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
     layouts = [(path, load_layout(path)) for path in args.layout]
-    evaluators, rows, random = {}, [], None
-    for path, layout in layouts:
-        n = len(layout.cameras)
-        evaluator = evaluators.get(n) or evaluators.setdefault(n, LayoutEvaluator(scenario, n))
-        pose_sets = evaluator.pose_sets()
-        if args.random_poses:
-            if not evaluator.cell.robots:
-                raise InputError("--random-poses", None,
-                                 "the cell has no robots to move: pass --random-poses 0")
-            random = random or unseen_random_poses(evaluator, args.random_poses, args.seed)
-            pose_sets.append(("random", "mean", random))
-        rows.append((path, n, evaluator.evaluate_layout(layout, pose_sets=pose_sets)))
+    evaluator = LayoutEvaluator(scenario)
+    if args.random_poses:
+        if not evaluator.cell.robots:
+            raise InputError("--random-poses", None,
+                             "the cell has no robots to move: pass --random-poses 0")
+        evaluator.add_unseen_random_poses(args.random_poses, args.seed)
+    rows = [(path, len(layout.cameras), evaluator.evaluate_layout(layout))
+            for path, layout in layouts]
     if args.json:
         print(json.dumps(table1_json(rows, {"count": args.random_poses, "seed": args.seed})))
     else:

@@ -60,14 +60,15 @@ class CoverageCalculator:
     def region_names(self) -> list[str]:
         return [name for name, *_ in self._regions]
 
-    def region_voxels(self):
-        """(name, (K,) int64 voxel indices) of each critical region."""
-        return [(name, indices) for name, indices, *_ in self._regions]
+    def regions(self):
+        """(name, (K,) int64 voxel indices, (K,) float64 overlap volumes [m3], their
+        sum) of each critical region."""
+        return list(self._regions)
 
     def check_free_space(self, occupied, pose, source):
         """Refuses a critical region that solid geometry fills entirely in a pose.
 
-        ``occupied``: per region a (K,) bool mask over region_voxels(), as for
+        ``occupied``: per region a (K,) bool mask over regions()' voxels, as for
         stats(). Such a region has no free space whose coverage could be
         measured (a region inside a fixture, say): its covered share would be
         0 / 0, not 100 %. Raises InputError naming ``source`` and the region.
@@ -80,7 +81,7 @@ class CoverageCalculator:
 
     def stats(self, labels, occupied=None) -> CoverageStats:
         """``labels``: (grid.count,) uint8; ``occupied``: None, or per region a (K,)
-        bool mask over region_voxels() of the voxels filled by solid geometry."""
+        bool mask over regions()'s voxels of the voxels filled by solid geometry."""
         by_label = np.bincount(labels, weights=self._volumes, minlength=3)
         critical = {}
         for k, (name, indices, weights, total) in enumerate(self._regions):

@@ -1,22 +1,31 @@
 """Evaluating camera layouts: coverage of every pose of every scenario (Algorithm 2).
 
-One :class:`LayoutEvaluator` per process builds the cell diagram once, resolves
-the scenario poses once, and then, per layout, moves the cameras in its context,
-projects the voxels into each camera once (the projection depends on the
-cameras, not on the robots) and renders and classifies every pose.
+One :class:`LayoutEvaluator` per process builds the cell with a single depth
+sensor, resolves the scenario poses once, and keeps each camera's visibility on
+those poses in a :class:`~drake_occl.camera_visibility.VisibilityLibrary`. A
+layout's figures then come from the union of its cameras' sets: exactly the
+labels Algorithm 1 gives with all cameras rendered together, at the cost of the
+renders of the cameras not seen before. ``detect``, ``report``, ``inspect`` and
+the optimizer all take this one path, so their figures agree.
 """
 
 import dataclasses
 
 import numpy as np
 
-from drake_occl.cell_diagram import build_cell_diagram
+from drake_occl.camera_visibility import (
+    DEFAULT_LIBRARY_BYTES,
+    VisibilityLibrary,
+    VisibilityRenderer,
+    VoxelWeights,
+    layout_labels,
+    layout_volumes,
+    region_ratios,
+)
 from drake_occl.coverage import CoverageCalculator, CoverageStats
-from drake_occl.layout import camera_transform
-from drake_occl.occlusion_kernel import FixedCameraClassifier
+from drake_occl.occlusion_kernel import classify_voxels
 from drake_occl.poses import PoseResolver, RandomPoseSampler, random_poses, scenario_poses
 from drake_occl.scenario import RandomPoses
-from drake_occl.voxel_grid import VoxelGrid
 from drake_occl.voxel_occupancy import VoxelOccupancy
 
 
@@ -55,78 +64,155 @@ class ScenarioResult:
             critical={k: float(np.mean([s.critical[k] for s in stats])) for k in stats[0].critical})
 
 
-class LayoutEvaluator:
-    """Coverage of camera layouts on a scenario file's cell and poses."""
+@dataclasses.dataclass
+class PoseSet:
+    """Poses evaluated together: a scenario's, or extra ones (unseen random poses).
 
-    def __init__(self, scenario, num_cameras):
+    ``first``: the index of its first pose in the evaluator's pose list.
+    """
+
+    name: str
+    aggregate: str
+    poses: list
+    first: int
+
+    @property
+    def indices(self) -> np.ndarray:
+        return np.arange(self.first, self.first + len(self.poses))
+
+
+class LayoutEvaluator:
+    """Coverage of camera layouts on a scenario file's cell and poses.
+
+    ``compute_many``: how missing camera visibilities are computed (a list of
+    cameras in, their CameraVisibility out); in this process by default, or in
+    worker processes (the optimizer's runners). ``max_bytes``: the library's
+    memory limit.
+    """
+
+    def __init__(self, scenario, compute_many=None, max_bytes=DEFAULT_LIBRARY_BYTES):
         self.scenario = scenario
-        self.cell = build_cell_diagram(scenario, [f"camera_{i}" for i in range(num_cameras)])
-        self.context = self.cell.create_context()
-        self.grid = VoxelGrid.from_workspace(scenario.workspace)
-        self.tolerance = 0.5 * self.grid.size
+        self.renderer = VisibilityRenderer(scenario, np.empty((0, 1)))
+        self.cell, self.grid = self.renderer.cell, self.renderer.grid
+        self.tolerance = self.renderer.tolerance
         self.coverage = CoverageCalculator(self.grid, scenario.critical_regions)
+        self.weights = VoxelWeights(self.grid)
         self.poses = scenario_poses(self.cell, scenario)
+        self.pose_list = []
+        self._sets = {}
+        for entry in scenario.scenarios:
+            self.add_pose_set(entry.name, entry.aggregate, self.poses[entry.name])
         self._solids = VoxelOccupancy(self.grid, self.cell.plant,
                                       self.cell.scene_graph.model_inspector())
-        self._region_voxels = [indices for _, indices in self.coverage.region_voxels()]
+        self._regions = [(name, indices, weights) for name, indices, weights, _
+                         in self.coverage.regions()]
         self._in_regions = np.zeros(self.grid.count, dtype=bool)
-        for indices in self._region_voxels:
+        for _, indices, _ in self._regions:
             self._in_regions[indices] = True
-        self._occupancy = {}
+        self._free_weights = {}
+        self.library = VisibilityLibrary(compute_many or self._compute_here, max_bytes)
 
-    def pose_sets(self, names=None):
-        """(name, aggregate, poses) of the scenarios, all or those named."""
-        return [(s.name, s.aggregate, self.poses[s.name]) for s in self.scenario.scenarios
-                if names is None or s.name in names]
+    def _compute_here(self, cameras):
+        return [self.renderer.compute(camera) for camera in cameras]
 
-    def classifier(self, X_WCs) -> FixedCameraClassifier:
-        """Moves the cameras to X_WCs and projects the voxels into them."""
-        self.cell.set_camera_poses(self.context, X_WCs)
-        return FixedCameraClassifier(self.grid, self.cell.camera_model, X_WCs, self.tolerance)
+    def compute_with(self, compute_many):
+        """Computes missing camera visibilities with ``compute_many`` (workers), or in
+        this process when None."""
+        self.library.compute_many = compute_many or self._compute_here
 
-    def labels(self, classifier, q) -> np.ndarray:
-        """(grid.count,) uint8 labels with the robots at plant positions ``q``."""
-        self.cell.set_positions(self.context, q)
-        return classifier.classify(self.cell.pooled_depths(self.context))
+    def add_pose_set(self, name, aggregate, poses):
+        """Evaluates layouts on these poses too; only before any camera was rendered."""
+        if getattr(self, "library", None) is not None and len(self.library):
+            raise RuntimeError("pose sets must be added before cameras are evaluated")
+        if name in self._sets:
+            raise ValueError(f"a pose set '{name}' exists already")
+        self._sets[name] = PoseSet(name, aggregate, list(poses), len(self.pose_list))
+        self.pose_list.extend(poses)
+        self.renderer.poses = self.positions()
 
-    def occupied(self, q):
-        """Per critical region, which of its voxels hold solid geometry at positions ``q``.
+    def positions(self) -> np.ndarray:
+        """(P, num_positions) float64: every pose's plant positions, in pose-list order."""
+        return np.array([pose.q for pose in self.pose_list]).reshape(len(self.pose_list), -1)
 
-        A voxel is occupied when its centre lies inside some collision geometry
-        (VoxelOccupancy, as the PathGuard counts it). Poses do not depend on the
-        cameras, so this is computed once per pose.
+    def pose_sets(self, names=None) -> list[PoseSet]:
+        """The pose sets, all or those named, in the order they were added."""
+        return [s for s in self._sets.values() if names is None or s.name in names]
+
+    def add_unseen_random_poses(self, count, seed, name="random"):
+        """``count`` valid random poses with every robot moving, drawn from ``seed``,
+        as a pose set aggregated by the mean: poses that belong to no scenario, to
+        test layouts on (Table I, last column)."""
+        resolver = PoseResolver(self.cell, self.scenario.source)
+        poses = random_poses(resolver, RandomPoseSampler(self.cell), self.scenario,
+                             RandomPoses(count=count, moving="all", seed=seed), "--random-poses")
+        self.add_pose_set(name, "mean", poses)
+
+    def _region_weights(self, pose_set):
+        """Per region, (K, R) float64: its voxels' overlap volumes in each pose of the
+        set, 0 where the voxel's centre lies inside solid geometry in that pose
+        (VoxelOccupancy, as the PathGuard counts it)."""
+        if pose_set.name not in self._free_weights:
+            per_region = [np.empty((len(pose_set.poses), len(indices)))
+                          for _, indices, _ in self._regions]
+            for k, pose in enumerate(pose_set.poses):
+                solid = self._solids.near(pose.q, 0.0, among=self._in_regions)
+                occupied = [solid[indices] for _, indices, _ in self._regions]
+                self.coverage.check_free_space(occupied, pose.name, self.scenario.source)
+                for (_, _, weights), filled, out in zip(self._regions, occupied, per_region):
+                    out[k] = np.where(filled, 0.0, weights)
+            self._free_weights[pose_set.name] = per_region
+        return self._free_weights[pose_set.name]
+
+    def _pose_set_arrays(self, slots, pose_set):
+        """(covered (K,) m3, in-sight m3, {region: (K,) covered ratios}) of a layout's
+        cameras (library slots) on a pose set."""
+        indices = pose_set.indices
+        covered, in_sight = layout_volumes(self.library, slots, self.weights, indices)
+        ratios = {name: region_ratios(self.library, slots, region_indices, weights, indices)
+                  for (name, region_indices, _), weights
+                  in zip(self._regions, self._region_weights(pose_set))}
+        return covered, in_sight, ratios
+
+    def evaluate_layout(self, layout, keep_labels=False, names=None) -> list[ScenarioResult]:
+        """Coverage of a layout on the pose sets, all or those named."""
+        slots = self.library.slots(layout.cameras)
+        total = self.grid.volume
+        results = []
+        for pose_set in self.pose_sets(names):
+            covered, in_sight, ratios = self._pose_set_arrays(slots, pose_set)
+            poses = []
+            for k, pose in enumerate(pose_set.poses):
+                stats = CoverageStats(
+                    covered_m3=float(covered[k]), occluded_m3=in_sight - float(covered[k]),
+                    out_of_sight_m3=total - in_sight, workspace_m3=total,
+                    critical={name: float(r[k]) for name, r in ratios.items()})
+                labels = (layout_labels(self.library, slots, pose_set.first + k, self.grid.count)
+                          if keep_labels else None)
+                poses.append(PoseResult(pose.name, stats, labels))
+            results.append(ScenarioResult(pose_set.name, pose_set.aggregate, poses))
+        return results
+
+    def layout_figures(self, layout, names=None):
+        """The optimizer's figures of a layout, without per-pose results.
+
+        Returns (uncovered {set: percent, aggregated as the set says}, critical {set:
+        {region: its lowest covered ratio over the set's poses}}), equal to what
+        :meth:`evaluate_layout`'s summaries give.
         """
-        key = q.tobytes()
-        if key not in self._occupancy:
-            solid = self._solids.near(q, 0.0, among=self._in_regions)
-            self._occupancy[key] = [solid[indices] for indices in self._region_voxels]
-        return self._occupancy[key]
+        slots = self.library.slots(layout.cameras)
+        total = self.grid.volume
+        uncovered, critical = {}, {}
+        for pose_set in self.pose_sets(names):
+            covered, _, ratios = self._pose_set_arrays(slots, pose_set)
+            pct = 100.0 * (total - covered) / total
+            uncovered[pose_set.name] = float(pct.max() if pose_set.aggregate == "worst"
+                                             else pct.mean())
+            critical[pose_set.name] = {name: float(r.min()) for name, r in ratios.items()}
+        return uncovered, critical
 
-    def evaluate(self, X_WCs, keep_labels=False, pose_sets=None) -> list[ScenarioResult]:
-        """Coverage with cameras at X_WCs (one per sensor) of each scenario's poses.
-
-        ``pose_sets``: other poses to evaluate, as ScenarioResult-like (name,
-        aggregate, list of LabeledPose) triples; the scenario file's by default.
-        """
-        classifier = self.classifier(X_WCs)
-        if pose_sets is None:
-            pose_sets = self.pose_sets()
-
-        def pose_result(pose):
-            labels, occupied = self.labels(classifier, pose.q), self.occupied(pose.q)
-            self.coverage.check_free_space(occupied, pose.name, self.scenario.source)
-            return PoseResult(pose.name, self.coverage.stats(labels, occupied),
-                              labels if keep_labels else None)
-        return [ScenarioResult(name, aggregate, [pose_result(pose) for pose in poses])
-                for name, aggregate, poses in pose_sets]
-
-    def evaluate_layout(self, layout, keep_labels=False, pose_sets=None) -> list[ScenarioResult]:
-        return self.evaluate([camera_transform(c) for c in layout.cameras], keep_labels, pose_sets)
-
-
-def unseen_random_poses(evaluator, count, seed):
-    """``count`` valid random poses with every robot moving, drawn from ``seed``:
-    poses that belong to no scenario, to test layouts on (Table I, last column)."""
-    cell, scenario = evaluator.cell, evaluator.scenario
-    return random_poses(PoseResolver(cell, scenario.source), RandomPoseSampler(cell), scenario,
-                        RandomPoses(count=count, moving="all", seed=seed), "--random-poses")
+    def reference_labels(self, X_WCs, q) -> np.ndarray:
+        """(grid.count,) uint8 labels of Algorithm 1 over all cameras at once: every
+        camera at X_WCs rendered with the robots at ``q``, then classified together.
+        The plain pipeline the per-camera path must agree with (tests, benchmarks)."""
+        depths = [self.renderer.depth(X_WC, q) for X_WC in X_WCs]
+        return classify_voxels(self.grid, self.cell.camera_model, X_WCs, depths, self.tolerance)

@@ -68,6 +68,22 @@ def camera_transform(camera: CameraPose) -> RigidTransform:
         np.radians(camera.roll_deg))
 
 
+# The paper's cameras are mounted at this height [m] (Section V).
+PAPER_CAMERA_HEIGHT = 2.28
+
+
+def paper_table_camera(name, x, y, pitch, yaw, height=PAPER_CAMERA_HEIGHT) -> CameraPose:
+    """A camera of the paper's Table I, ``[x, y, pitch, yaw]`` (m, degrees), in ours.
+
+    Table I measures pitch from the vertical, and a negative pitch tilts the camera
+    toward ``(cos yaw, -sin yaw)``: in our conventions that is ``pitch_deg = 90 - |pitch|``
+    and ``yaw_deg = yaw`` for ``pitch >= 0``, else ``-yaw`` (docs/design.md, section 4).
+    """
+    return CameraPose(name=name, position=[float(x), float(y), float(height)],
+                      yaw_deg=float(yaw if pitch >= 0 else -yaw),
+                      pitch_deg=float(90 - abs(pitch)), roll_deg=0.0)
+
+
 def load_layout(path) -> Layout:
     """Loads and checks a layout file; raises InputError naming the file and field."""
     path = Path(path)

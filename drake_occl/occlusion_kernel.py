@@ -64,6 +64,16 @@ def classify_voxels(grid, model, X_WCs, depths, tolerance) -> np.ndarray:
     return labels
 
 
+def project_voxels(grid, model, X_WCs, pixels, depths):
+    """Projects every voxel centre into cameras at X_WCs, in place.
+
+    ``pixels``: (grid.count, M) int32, the pixel index (-1 outside the frustum);
+    ``depths``: (grid.count, M) float32, the optical depth [m].
+    """
+    R_CW, p_CW = camera_arrays(X_WCs)
+    _project(*grid.axes, R_CW, p_CW, *_intrinsics(model), pixels, depths)
+
+
 @numba.njit(cache=True, boundscheck=False, inline="always")
 def _project_point(R, p, wx, wy, wz, fx, fy, cx, cy, width, height, z_near, z_far):
     """(pixel index, -1 outside the frustum; optical depth) of a world point in the
@@ -265,12 +275,11 @@ class FixedCameraClassifier:
         self.grid = grid
         self.model = model
         self.tolerance = float(tolerance)
-        R_CW, p_CW = camera_arrays(X_WCs)
-        if len(R_CW) > 255:
-            raise ValueError(f"at most 255 cameras (cover counts are uint8), got {len(R_CW)}")
-        self.pixels = np.empty((grid.count, len(R_CW)), dtype=np.int32)
-        self.depths = np.empty((grid.count, len(R_CW)), dtype=np.float32)
-        _project(*grid.axes, R_CW, p_CW, *_intrinsics(model), self.pixels, self.depths)
+        if len(X_WCs) > 255:
+            raise ValueError(f"at most 255 cameras (cover counts are uint8), got {len(X_WCs)}")
+        self.pixels = np.empty((grid.count, len(X_WCs)), dtype=np.int32)
+        self.depths = np.empty((grid.count, len(X_WCs)), dtype=np.float32)
+        project_voxels(grid, model, X_WCs, self.pixels, self.depths)
         self.out_of_sight = ~np.any(self.pixels >= 0, axis=1)
         self._rays = None  # made by the first update(): a function of the projection
         self.state = FrameState()  # the stream of update() calls without a state

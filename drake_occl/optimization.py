@@ -1,20 +1,34 @@
-"""Running the placement optimization: NSGA-II (or a GA for one scenario), with
-checkpoints, parallel evaluation and the files a user reads afterwards.
+"""Running the placement optimization, and the files a user reads afterwards.
+
+A run (:func:`run_optimization`) has four stages, every one on the same cached
+per-camera visibilities (:mod:`drake_occl.camera_visibility`):
+1. the candidate library: ``optimizer.candidates`` cameras (mostly on the rim,
+   facing inward, and the manual layouts' cameras) rendered up front, in parallel;
+2. seeding: greedy-and-swap layouts from the library, for the worst objective
+   and for each objective alone, join the manual layouts in the first population;
+3. NSGA-II (a GA for one scenario) with the paper's operators, its offspring
+   moved to the nearest library cameras (NearestCandidate), so that a generation
+   renders nothing; ten times during the run the library grows by neighbours of
+   the best layouts' cameras (``optimizer.densify_cameras`` in all);
+4. refinement: a pattern search moves one camera of the best layouts at a time,
+   anywhere, rendering only the moved camera (``optimizer.refine_cameras``).
 
 A run writes into its folder (every file atomically):
 - ``checkpoint.pkl`` after every generation: the pymoo algorithm (with its random
-  generator) and the history so far, pickled with dill as pymoo advises (its
-  operators hold closures that pickle cannot take); ``resume=True`` continues from it and ends
-  exactly where an uninterrupted run ends;
+  generator, without the visibility library) and the history so far, pickled
+  with dill as pymoo advises; ``resume=True`` continues from it and ends exactly
+  where an uninterrupted run ends;
 - ``history.csv``, ``pareto.json``, ``selected.yaml``, ``solutions/NNN.yaml``,
   ``pareto.png`` and ``convergence.png`` when it is done.
+
+:func:`run_minimum_cameras` runs one optimization per camera count, from one,
+until a count reaches a target, sharing one visibility library.
 """
 
 import csv
 import dataclasses
 import io
 import json
-import multiprocessing
 import time
 from pathlib import Path
 
@@ -22,24 +36,33 @@ import dill
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.algorithms.soo.nonconvex.ga import GA
-from pymoo.core.problem import LoopedElementwiseEvaluation
 from pymoo.decomposition.asf import ASF
 from pymoo.indicators.hv import HV
 from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
-from pymoo.parallelization import DaskParallelization, StarmapParallelization
 from pymoo.termination import get_termination
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from drake_occl.atomic_files import write_atomic
 from drake_occl.errors import InputError
+from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import layout_to_yaml, load_layout
+from drake_occl.layout_search import (
+    candidate_cameras,
+    chebyshev_score,
+    greedy_swap,
+    neighbour_cameras,
+    refine,
+)
 from drake_occl.placement import (
     CameraPlacementProblem,
+    NearestCandidate,
     RimSampling,
     layout_from_vector,
     vector_from_layout,
 )
 from drake_occl.scenario import load_scenario
+from drake_occl.visibility_workers import VisibilityWorkers
 
 RUN_FILES = ("checkpoint.pkl", "pareto.json", "history.csv", "selected.yaml")
 
@@ -60,72 +83,65 @@ class OptimizationSettings:
     resume: bool = False
     single: str | None = None
     warm_start: bool = True
+    candidates: int | None = None
+    densify_cameras: int | None = None
+    refine_cameras: int | None = None
 
 
-def make_algorithm(single, population, seeds=()):
+def make_algorithm(single, population, seeds=(), library=None):
     """The paper's settings: SBX (0.9, eta 15), polynomial mutation (0.33, eta 20).
 
     The paper's mutation probability 0.33 is per variable (pymoo's ``prob_var``).
-    ``seeds``: decision vectors that join the initial population (RimSampling).
+    ``seeds``: decision vectors that join the initial population (RimSampling);
+    ``library``: the NearestCandidate repair that moves every new individual's
+    cameras to rendered ones; the rest of the first population is drawn from it.
     """
-    operators = dict(pop_size=population, sampling=RimSampling(seeds),
+    operators = dict(pop_size=population,
+                     sampling=RimSampling(seeds, None if library is None else library.cameras),
                      crossover=SBX(prob=0.9, eta=15), mutation=PM(prob=1.0, prob_var=0.33, eta=20),
                      eliminate_duplicates=True)
+    if library is not None:
+        operators["repair"] = library
     return GA(**operators) if single else NSGA2(**operators)
 
 
-class _Runner:
-    """The evaluation runner of a run: in process, a process pool, or Dask."""
+class OptimizationSession:
+    """What the runs of one process share: the evaluator with its visibility
+    library, and the workers that render new cameras."""
 
-    def __init__(self, workers, dask_address):
-        self.pool = self.client = None
-        if dask_address:
-            self.client = _connect_dask(dask_address)
-            self.runner = DaskParallelization(self.client)
-        elif workers > 1:
-            self.pool = multiprocessing.get_context("spawn").Pool(workers)
-            self.runner = StarmapParallelization(self.pool.starmap)
-        else:
-            self.runner = None
+    def __init__(self, scenario, scenario_path, voxel_size, workers=1, dask=None):
+        self.evaluator = LayoutEvaluator(scenario)
+        self.workers = VisibilityWorkers(Path(scenario_path).resolve(), voxel_size,
+                                         self.evaluator.positions(), workers, dask)
+        self.evaluator.compute_with(self.workers.compute_many)
 
     def close(self):
-        if self.pool is not None:
-            self.pool.terminate()
-        if self.client is not None:
-            self.client.close()
+        self.workers.close()
 
 
-def _connect_dask(address):
-    try:
-        from dask.distributed import Client
-    except ImportError:
-        raise InputError("--dask", None, "needs dask.distributed (pip install "
-                         "'drake-occl[dask]')") from None
-    try:
-        return Client(address, timeout=10)
-    except Exception as error:  # OSError, TimeoutError, ValueError by address form
-        raise InputError("--dask", None, f"cannot reach the Dask scheduler at '{address}': "
-                         f"{type(error).__name__}") from None
+def run_optimization(settings, progress=print, session=None):
+    """Runs (or resumes) an optimization and writes its folder. Returns the pareto dict.
 
-
-def run_optimization(settings, progress=print):
-    """Runs (or resumes) an optimization and writes its folder. Returns the pareto dict."""
+    ``session``: an OptimizationSession to share (run_minimum_cameras); one is made
+    and closed here when None.
+    """
     scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size)
     config = _resolved_config(settings, scenario)
     manual = manual_layouts(scenario, config["cameras"])  # read before the long part
     out = Path(settings.out)
     checkpoint_path = out / "checkpoint.pkl"
     state = _start_or_resume(settings, config, out, checkpoint_path)
-    runner = _Runner(settings.workers, settings.dask)
+    own_session = session is None
+    if own_session:
+        session = OptimizationSession(scenario, settings.scenario, settings.voxel_size,
+                                      config["workers"], settings.dask)
     try:
-        problem = CameraPlacementProblem(
-            settings.scenario, config["cameras"], settings.voxel_size,
-            [settings.single] if settings.single else None,
-            elementwise_runner=runner.runner or LoopedElementwiseEvaluation())
+        problem = CameraPlacementProblem(session.evaluator, config["cameras"],
+                                         [settings.single] if settings.single else None)
         if state is None:
-            seeds = ([vector_from_layout(layout) for _, layout in manual]
-                     if config["warm_start"] else [])
-            algorithm = make_algorithm(settings.single, config["population"], seeds)
+            seeds, candidates = _seed_layouts(problem, config, manual, progress)
+            algorithm = make_algorithm(settings.single, config["population"], seeds,
+                                       NearestCandidate(candidates))
             algorithm.setup(problem, termination=get_termination("n_gen", config["generations"]),
                             seed=config["seed"])
             history = []
@@ -133,20 +149,122 @@ def run_optimization(settings, progress=print):
             algorithm, history = state["algorithm"], state["history"]
             algorithm.problem = problem
         algorithm.termination = get_termination("n_gen", config["generations"])
+        library = session.evaluator.library
         started = time.monotonic()
         done_before = len(history)
         while algorithm.has_next():
             algorithm.next()
+            _densify(problem, algorithm, config, len(history) + 1, progress)
             history.append(_history_row(algorithm, problem, len(history) + 1,
-                                        time.monotonic() - started))
+                                        time.monotonic() - started, library))
             write_atomic(checkpoint_path, dill.dumps(
                 {"config": config, "algorithm": algorithm, "history": history}))
             progress(_progress_line(history, config["generations"], done_before,
                                     time.monotonic() - started, problem.objective_names))
-        pareto = _write_results(out, algorithm, problem, history, scenario, config, manual)
+        front = _refined_front(problem, algorithm, config, progress)
+        pareto = _write_results(out, front, problem, history, scenario, config, manual, library)
     finally:
-        runner.close()
+        if own_session:
+            session.close()
     return pareto
+
+
+def _seed_layouts(problem, config, manual, progress):
+    """Stages 1 and 2: the candidate library rendered up front (with the manual
+    layouts' cameras), and the seeds of the first population: the manual layouts
+    (warm start) and greedy-and-swap layouts from the library. Returns (seeds,
+    candidates (L, 4))."""
+    seeds = ([vector_from_layout(layout) for _, layout in manual]
+             if config["warm_start"] else [])
+    candidates = candidate_cameras(problem, config["candidates"], config["seed"])
+    candidates = np.concatenate([*[s.reshape(-1, 4) for s in seeds], candidates])
+    candidates = NearestCandidate(candidates).cameras  # without repeats, in order
+    library = problem.evaluator.library
+    started = time.monotonic()
+    library.ensure(layout_from_vector(problem.placement, candidates.ravel()).cameras)
+    progress(f"candidate library: {len(candidates)} cameras rendered on "
+             f"{len(problem.evaluator.pose_list)} poses in {_clock(time.monotonic() - started)} "
+             f"({library.nbytes / 2**20:.0f} MB)")
+    for weights in _seed_weights(problem.n_obj):
+        x = greedy_swap(problem, candidates, problem.num_cameras, weights)
+        seeds.append(x)
+        F, G = problem.objectives_of(layout_from_vector(problem.placement, x))
+        progress(f"greedy-and-swap seed (weights {weights.tolist()}): "
+                 + ", ".join(f"{n} {f:.2f} %" for n, f in zip(problem.objective_names, F))
+                 + ("" if np.all(G <= 0) else "  (infeasible)"))
+    return seeds, candidates
+
+
+# The library grows this many times during NSGA-II, with neighbours closer each third.
+DENSIFY_ROUNDS = 10
+
+
+def _densify(problem, algorithm, config, generation, progress):
+    """Adds neighbours of the best layouts' cameras to NSGA-II's library, rendered in
+    one batch, at DENSIFY_ROUNDS evenly spaced generations."""
+    rounds = min(DENSIFY_ROUNDS, config["generations"])
+    when = [round(k * config["generations"] / rounds) for k in range(1, rounds + 1)]
+    if not config["densify_cameras"] or generation not in when:
+        return
+    round_index = when.index(generation)
+    ranked = sorted(algorithm.pop, key=lambda ind: chebyshev_score(ind.F, ind.G))
+    cameras = np.concatenate([np.asarray(ind.X, float).reshape(-1, 4) for ind in ranked])
+    _, first = np.unique(cameras, axis=0, return_index=True)
+    scale = 0.5 ** (3 * round_index // rounds)
+    near = neighbour_cameras(problem, cameras[np.sort(first)],
+                             config["densify_cameras"] // rounds, scale,
+                             known=algorithm.repair.cameras)
+    new = algorithm.repair.add(near)
+    problem.evaluator.library.ensure(layout_from_vector(problem.placement, new.ravel()).cameras)
+    progress(f"library: {len(new)} cameras added next to the best layouts' (steps x{scale:g}), "
+             f"{len(algorithm.repair.cameras)} in all")
+
+
+def _seed_weights(num_objectives):
+    """Objective weights of the seeding searches: all equal (the worst objective),
+    then, with several objectives, each one leading."""
+    weights = [np.ones(num_objectives)]
+    if num_objectives > 1:
+        for k in range(num_objectives):
+            w = np.full(num_objectives, 0.5)
+            w[k] = 1.0
+            weights.append(w)
+    return weights
+
+
+def _refined_front(problem, algorithm, config, progress):
+    """Stage 4: the non-dominated set of the final population's front and its best
+    layouts refined by moving single cameras. Returns [(x, F, G)], sorted by F."""
+    members = [(np.asarray(ind.X, float), np.asarray(ind.F, float), np.asarray(ind.G, float))
+               for ind in algorithm.opt]
+    budget = config["refine_cameras"]
+    if budget:
+        # Half the budget to the worst objective, the rest to each objective leading.
+        targets = _seed_weights(problem.n_obj)
+        shares = [budget] if len(targets) == 1 else \
+            [budget // 2] + [budget // 2 // (len(targets) - 1)] * (len(targets) - 1)
+        for weights, share in zip(targets, shares):
+            start = min(members, key=lambda m: chebyshev_score(m[1], m[2], weights))
+            x, _ = refine(problem, start[0], share, weights)
+            F, G = problem.objectives_of(layout_from_vector(problem.placement, x))
+            members.append((x, F, G))
+            progress(f"refined (weights {weights.tolist()}, {share} cameras): "
+                     + ", ".join(f"{n} {f:.2f} %" for n, f in zip(problem.objective_names, F)))
+    return _non_dominated(members)
+
+
+def _non_dominated(members):
+    """The feasible non-dominated members (or, when none is feasible, the least
+    violating ones), without repeats, sorted by their objectives."""
+    unique = {tuple(x): (x, F, G) for x, F, G in members}
+    members = list(unique.values())
+    violation = np.array([np.clip(G, 0, None).sum() for _, _, G in members])
+    pool = [m for m, v in zip(members, violation) if v <= 0]
+    if not pool:
+        pool = [m for m, v in zip(members, violation) if v == violation.min()]
+    F = np.array([m[1] for m in pool])
+    front = NonDominatedSorting().do(F, only_non_dominated_front=True)
+    return sorted((pool[i] for i in front), key=lambda m: tuple(m[1]))
 
 
 def _resolved_config(settings, scenario):
@@ -160,12 +278,18 @@ def _resolved_config(settings, scenario):
         "voxel_size": scenario.workspace.voxel_size,
         "single": settings.single,
         "warm_start": settings.warm_start,
+        "candidates": _given(settings.candidates, opt.candidates),
+        "densify_cameras": _given(settings.densify_cameras, opt.densify_cameras),
+        "refine_cameras": _given(settings.refine_cameras, opt.refine_cameras),
     }
-    for key, least in (("cameras", 1), ("population", 2), ("generations", 1)):
+    for key, least in (("cameras", 1), ("population", 2), ("generations", 1),
+                       ("candidates", 1), ("densify_cameras", 0), ("refine_cameras", 0)):
         if config[key] < least:
-            raise InputError(f"--{key}", None, f"must be at least {least}, got {config[key]}")
+            raise InputError(f"--{key.replace('_', '-')}", None,
+                             f"must be at least {least}, got {config[key]}")
     if settings.workers < 1:
         raise InputError("--workers", None, f"must be at least 1, got {settings.workers}")
+    config["workers"] = settings.workers
     return config
 
 
@@ -190,7 +314,8 @@ def _start_or_resume(settings, config, out, checkpoint_path):
     except Exception as error:  # a truncated or foreign file: whatever unpickling raises
         raise InputError(checkpoint_path, None, f"is not a readable checkpoint "
                          f"({type(error).__name__}); start a new run in another folder") from None
-    saved = dict(state["config"], generations=config["generations"])
+    # The generation budget may grow and the workers change: neither changes the result.
+    saved = dict(state["config"], generations=config["generations"], workers=config["workers"])
     if saved != config:
         changed = sorted(k for k in config if saved.get(k) != config[k])
         raise InputError(checkpoint_path, None, f"was made with other settings ({changed}); "
@@ -198,12 +323,13 @@ def _start_or_resume(settings, config, out, checkpoint_path):
     return state
 
 
-def _history_row(algorithm, problem, generation, elapsed):
+def _history_row(algorithm, problem, generation, elapsed, library):
     # algorithm.opt: the feasible non-dominated solutions (the least infeasible if none).
     feasible = [ind for ind in algorithm.opt if ind.feas]
     F = np.array([ind.F for ind in feasible]).reshape(-1, problem.n_obj)
     row = {"generation": generation, "evaluations": algorithm.evaluator.n_eval,
-           "elapsed_s": round(elapsed, 3), "feasible_front": len(feasible)}
+           "elapsed_s": round(elapsed, 3), "feasible_front": len(feasible),
+           "cameras_rendered": library.misses}
     for k, name in enumerate(problem.objective_names):
         row[f"best_{name}_pct"] = float(F[:, k].min()) if len(F) else float("nan")
     row["hypervolume"] = float(HV(ref_point=np.full(problem.n_obj, 100.0))(F)) if len(F) else 0.0
@@ -216,7 +342,8 @@ def _progress_line(history, generations, done_before, elapsed, names):
     remaining = elapsed / done_now * (generations - len(history))
     best = ", ".join(f"{n} {row[f'best_{n}_pct']:.2f} %" for n in names)
     return (f"generation {row['generation']}/{generations}  evaluations {row['evaluations']}  "
-            f"elapsed {_clock(elapsed)}  remaining ~{_clock(remaining)}  best: {best}")
+            f"cameras rendered {row['cameras_rendered']}  elapsed {_clock(elapsed)}  "
+            f"remaining ~{_clock(remaining)}  best: {best}")
 
 
 def _clock(seconds):
@@ -241,20 +368,19 @@ SELECTION_RULE = ("balanced compromise: the feasible solution minimizing the equ
                   "to the front's ideal and nadir points")
 
 
-def _write_results(out, algorithm, problem, history, scenario, config, manual):
-    front = sorted(algorithm.opt, key=lambda ind: tuple(ind.F))
+def _write_results(out, front, problem, history, scenario, config, manual, library):
+    """Writes the solution files, pareto.json, history.csv and the pictures.
+    ``front``: [(x, F, G)] of the final solutions."""
     solutions = []
     (out / "solutions").mkdir(exist_ok=True)
     for stale in (out / "solutions").glob("*.yaml"):  # from an earlier end of this run
         stale.unlink()
-    for i, ind in enumerate(front):
-        layout = layout_from_vector(problem.placement, ind.X)
-        figures = ind.get("figures")
-        if set(figures["uncovered_pct"]) != {s.name for s in scenario.scenarios}:
-            uncovered, critical = problem.layout_figures(layout)  # every scenario
-            figures = {"uncovered_pct": uncovered, "critical": critical}
-        solutions.append({"layout": dataclasses.asdict(layout), **figures,
-                          "feasible": bool(ind.feas), "file": f"solutions/{i:03d}.yaml"})
+    for i, (x, _, G) in enumerate(front):
+        layout = layout_from_vector(problem.placement, x)
+        uncovered, critical = problem.layout_figures(layout)  # every scenario
+        solutions.append({"layout": dataclasses.asdict(layout), "uncovered_pct": uncovered,
+                          "critical": critical, "feasible": bool(np.all(G <= 0)),
+                          "file": f"solutions/{i:03d}.yaml"})
         write_atomic(out / "solutions" / f"{i:03d}.yaml", layout_to_yaml(layout))
     feasible = [i for i, s in enumerate(solutions) if s["feasible"]]
     candidates = feasible or list(range(len(solutions)))
@@ -266,9 +392,12 @@ def _write_results(out, algorithm, problem, history, scenario, config, manual):
         "algorithm": "GA" if config["single"] else "NSGA-II",
         "population": config["population"], "generations": config["generations"],
         "seed": config["seed"], "voxel_size": config["voxel_size"],
+        "candidates": config["candidates"], "densify_cameras": config["densify_cameras"],
+        "refine_cameras": config["refine_cameras"],
         "objectives": problem.objective_names, "regions": problem.region_names,
         "solutions": solutions, "selected": selected, "selection_rule": SELECTION_RULE,
         "baselines": _baselines(manual, problem),
+        "visibility_library": library.statistics(),
     }
     write_atomic(out / "pareto.json", json.dumps(pareto, indent=1))
     write_atomic(out / "history.csv", _history_csv(history))
@@ -299,6 +428,63 @@ def _baselines(manual, problem):
         uncovered, critical = problem.layout_figures(layout)
         baselines.append({"file": str(path), "uncovered_pct": uncovered, "critical": critical})
     return baselines
+
+
+def run_minimum_cameras(settings, target_pct, max_cameras, progress=print):
+    """The fewest cameras whose optimized layout keeps every scenario at or below
+    ``target_pct`` uncovered and meets the critical regions.
+
+    Runs one optimization per count from one camera up, each in ``out/cameras_K``
+    (each resumable), sharing one visibility library, and stops at the first count
+    that reaches the target. Writes ``out/pareto.json`` (that count's results with
+    ``cameras_needed``, ``target_uncovered_pct`` and ``counts``: what each count
+    reached) and, when reached, ``out/selected.yaml``. Returns that dict;
+    ``cameras_needed`` is None when even ``max_cameras`` did not reach the target.
+    """
+    if not target_pct > 0:
+        raise InputError("--target-uncovered", None, f"must be a percentage above 0, got "
+                         f"{target_pct}")
+    if max_cameras < 1:
+        raise InputError("--max-cameras", None, f"must be at least 1, got {max_cameras}")
+    out = Path(settings.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size)
+    session = OptimizationSession(scenario, settings.scenario, settings.voxel_size,
+                                  settings.workers, settings.dask)
+    counts, found = [], None
+    try:
+        for cameras in range(1, max_cameras + 1):
+            folder = out / f"cameras_{cameras}"
+            resume = settings.resume and (folder / "checkpoint.pkl").exists()
+            progress(f"{cameras} camera{'s' * (cameras > 1)}: optimizing into {folder}")
+            pareto = run_optimization(
+                dataclasses.replace(settings, cameras=cameras, out=str(folder), resume=resume),
+                progress, session)
+            best = _best_for_target(pareto)
+            reached = best is not None and max(best["uncovered_pct"].values()) <= target_pct
+            counts.append({"cameras": cameras, "folder": folder.name, "reached": reached,
+                           "feasible": best is not None,
+                           "uncovered_pct": None if best is None else best["uncovered_pct"],
+                           "file": None if best is None else f"{folder.name}/{best['file']}"})
+            if reached:
+                found = (cameras, pareto, best)
+                break
+    finally:
+        session.close()
+    summary = {"target_uncovered_pct": target_pct, "max_cameras": max_cameras,
+               "cameras_needed": found[0] if found else None, "counts": counts}
+    if found:
+        cameras, pareto, best = found
+        summary = {**pareto, **summary, "selected_file": counts[-1]["file"]}
+        write_atomic(out / "selected.yaml", (out / counts[-1]["file"]).read_text())
+    write_atomic(out / "pareto.json", json.dumps(summary, indent=1))
+    return summary
+
+
+def _best_for_target(pareto):
+    """The feasible solution with the least worst-scenario uncovered percent, or None."""
+    feasible = [s for s in pareto["solutions"] if s["feasible"]]
+    return min(feasible, key=lambda s: max(s["uncovered_pct"].values()), default=None)
 
 
 def _history_csv(history):

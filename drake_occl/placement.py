@@ -1,4 +1,4 @@
-"""The camera placement problem (Section IV) as a pymoo ``ElementwiseProblem``.
+"""The camera placement problem (Section IV) as a pymoo ``Problem``.
 
 Decision vector: per camera ``[x, y, pitch_deg, yaw_deg]`` inside the scenario's
 ``placement`` bounds, at the fixed height and roll. It is kept in the layout
@@ -11,36 +11,24 @@ aggregated over its poses by its ``aggregate`` rule. Constraints (pymoo's
 convention, positive = violated): per scenario and critical region, how far the
 region's covered ratio in the scenario's least covered pose for it falls short
 of the region's ``min_covered``.
+
+A population is evaluated as one batch: the cameras no layout had before are
+rendered together (in workers when the evaluator has them), then every layout is
+a union of cached camera visibilities (:mod:`drake_occl.evaluation`).
 """
 
 import warnings
 
 import numpy as np
-from pymoo.core.problem import ElementwiseProblem
+from pymoo.core.problem import Problem
+from pymoo.core.repair import Repair
 from pymoo.core.sampling import Sampling
 
 from drake_occl.errors import InputError
-from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import CameraPose, Layout
-from drake_occl.scenario import load_scenario
 
 # Covered ratios are sums of float volumes: allow their rounding in G <= 0.
 COVERAGE_SLACK = 1e-9
-
-_EVALUATORS = {}
-
-
-def shared_evaluator(scenario_path, voxel_size, num_cameras) -> LayoutEvaluator:
-    """This process's LayoutEvaluator for a scenario file: built once, then reused.
-
-    Worker processes (``--workers``, Dask) get the problem by pickling, without
-    an evaluator, and build their own here on first use.
-    """
-    key = (str(scenario_path), voxel_size, num_cameras)
-    if key not in _EVALUATORS:
-        _EVALUATORS[key] = LayoutEvaluator(
-            load_scenario(filename=scenario_path, voxel_size=voxel_size), num_cameras)
-    return _EVALUATORS[key]
 
 
 def placement_bounds(placement, num_cameras):
@@ -65,26 +53,17 @@ def vector_from_layout(layout) -> np.ndarray:
                      for c in layout.cameras], dtype=float).ravel()
 
 
-def scenario_figures(results, region_names):
-    """Per scenario: uncovered percent (its aggregate) and, per region, the lowest
-    covered ratio over its poses. Returns (uncovered {name: pct}, critical {name: {region: r}})."""
-    uncovered = {r.name: r.summary.uncovered_pct for r in results}
-    critical = {r.name: {region: min(p.stats.critical[region] for p in r.poses)
-                         for region in region_names} for r in results}
-    return uncovered, critical
-
-
-class CameraPlacementProblem(ElementwiseProblem):
+class CameraPlacementProblem(Problem):
     """Where to put ``num_cameras`` cameras so that the given scenarios stay covered.
 
+    ``evaluator``: the process's LayoutEvaluator (it holds the camera library);
     ``objectives``: the names of the scenarios to optimize (all by default); a
-    single name gives the paper's single-scenario problem. Evaluation needs only
-    the scenario file's path, so the problem pickles to worker processes.
+    single name gives the paper's single-scenario problem. The evaluator is not
+    pickled with the problem (checkpoints): reattach it with :meth:`attach`.
     """
 
-    def __init__(self, scenario_path, num_cameras, voxel_size=None, objectives=None,
-                 **kwargs):
-        scenario = load_scenario(filename=scenario_path, voxel_size=voxel_size)
+    def __init__(self, evaluator, num_cameras, objectives=None, **kwargs):
+        scenario = evaluator.scenario
         if num_cameras < 1:
             raise InputError("--cameras", None, f"needs at least one camera, got {num_cameras}")
         names = [s.name for s in scenario.scenarios]
@@ -99,8 +78,7 @@ class CameraPlacementProblem(ElementwiseProblem):
             warnings.warn(f"{len(objectives)} objectives: NSGA-II works best with up to three "
                           "(the paper keeps three); consider aggregating scenarios",
                           stacklevel=2)
-        self.scenario_path = str(scenario_path)
-        self.voxel_size = voxel_size
+        self.evaluator = evaluator
         self.num_cameras = num_cameras
         self.placement = scenario.placement
         self.objective_names = objectives
@@ -111,34 +89,89 @@ class CameraPlacementProblem(ElementwiseProblem):
                          n_ieq_constr=len(objectives) * len(self.region_names),
                          xl=xl, xu=xu, **kwargs)
 
-    def evaluator(self) -> LayoutEvaluator:
-        return shared_evaluator(self.scenario_path, self.voxel_size, self.num_cameras)
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["evaluator"] = None
+        return state
+
+    def attach(self, evaluator):
+        """Gives an unpickled problem its process's evaluator."""
+        self.evaluator = evaluator
 
     def layout_figures(self, layout, scenarios=None):
-        """(uncovered, critical) of scenario_figures for a layout, on the named
+        """(uncovered, critical) of LayoutEvaluator.layout_figures, on the named
         scenarios (every scenario by default)."""
-        evaluator = self.evaluator()
-        return scenario_figures(
-            evaluator.evaluate_layout(layout, pose_sets=evaluator.pose_sets(scenarios)),
-            self.region_names)
+        return self.evaluator.layout_figures(layout, scenarios)
 
-    def _evaluate(self, x, out, *args, **kwargs):
-        # Only the objectives' scenarios: a single-scenario run renders its own poses.
-        uncovered, critical = self.layout_figures(layout_from_vector(self.placement, x),
-                                                  self.objective_names)
-        out["figures"] = {"uncovered_pct": uncovered, "critical": critical}
-        out["F"] = np.array([uncovered[name] for name in self.objective_names])
-        out["G"] = np.array([self.region_minimum[region] - critical[name][region]
-                             - COVERAGE_SLACK
-                             for name in self.objective_names for region in self.region_names])
+    def objectives_of(self, layout):
+        """(F (n_obj,), G (n_ieq_constr,)) float64 of one layout."""
+        uncovered, critical = self.layout_figures(layout, self.objective_names)
+        F = np.array([uncovered[name] for name in self.objective_names])
+        G = np.array([self.region_minimum[region] - critical[name][region] - COVERAGE_SLACK
+                      for name in self.objective_names for region in self.region_names])
+        return F, G
+
+    def _evaluate(self, X, out, *args, **kwargs):
+        layouts = [layout_from_vector(self.placement, x) for x in X]
+        self.evaluator.library.ensure([c for layout in layouts for c in layout.cameras])
+        figures = [self.objectives_of(layout) for layout in layouts]
+        out["F"] = np.array([F for F, _ in figures]).reshape(len(X), self.n_obj)
+        out["G"] = np.array([G for _, G in figures]).reshape(len(X), self.n_ieq_constr)
+
+
+# How far apart two cameras are, per unit of each variable (m, m, deg, deg): a metre
+# of travel counts as much as 20 degrees of turn (NearestCandidate).
+CAMERA_DISTANCE_SCALE = np.array([1.0, 1.0, 20.0, 20.0])
+
+
+class NearestCandidate(Repair):
+    """Moves each camera of a decision vector to the nearest camera of a library.
+
+    The library holds cameras whose visibilities are rendered already, so a
+    repaired layout costs a union of bit sets, never a render: NSGA-II with the
+    paper's operators (SBX, polynomial mutation) searches the continuous space,
+    and its offspring are evaluated as the library layouts nearest to them. The
+    library grows during the run (:meth:`add`) around the cameras of the best
+    layouts, so the search can move as finely as the library becomes dense.
+    Distances scale each variable by CAMERA_DISTANCE_SCALE; yaw wraps around.
+    """
+
+    def __init__(self, cameras):
+        super().__init__()
+        self.cameras = np.empty((0, 4))
+        self.add(cameras)
+
+    def add(self, cameras):
+        """Adds (L, 4) cameras; returns those that were not in the library yet."""
+        cameras = np.asarray(cameras, dtype=float).reshape(-1, 4)
+        known = {tuple(c) for c in self.cameras}
+        new = [c for c in cameras if tuple(c) not in known and not known.add(tuple(c))]
+        if new:
+            self.cameras = np.concatenate([self.cameras, new])
+        return np.array(new).reshape(-1, 4)
+
+    def nearest(self, cameras) -> np.ndarray:
+        """(K,) int64: the index of the library camera nearest to each of (K, 4)."""
+        cameras = np.asarray(cameras, dtype=float).reshape(-1, 4)
+        diff = (cameras[:, None, :] - self.cameras[None, :, :]) / CAMERA_DISTANCE_SCALE
+        diff[..., 3] = (np.mod(cameras[:, None, 3] - self.cameras[None, :, 3] + 180.0, 360.0)
+                        - 180.0) / CAMERA_DISTANCE_SCALE[3]
+        return np.argmin(np.einsum("klv,klv->kl", diff, diff), axis=1)
+
+    def _do(self, problem, X, **kwargs):
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        return self.cameras[self.nearest(X.reshape(-1, 4))].reshape(X.shape)
 
 
 class RimSampling(Sampling):
     """Initial layouts: the given ``seeds`` first, then cameras on the rim of the
     placement area, facing inward.
 
-    ``seeds``: decision vectors to start from (the user's manual layouts: a warm
-    start, so the search refines what the user has), moved into the bounds.
+    ``seeds``: decision vectors to start from (the user's manual layouts and the
+    seeding search's layouts: a warm start, so the search refines what is known),
+    moved into the bounds. ``pool``: (L, 4) camera vectors rendered already (the
+    candidate library); when given, the other layouts draw their cameras from it,
+    so the first generation renders nothing new.
 
     Our addition to the paper (which samples uniformly): mounting points at the
     cell's edge looking in are where coverage is usually found, so the search
@@ -148,33 +181,48 @@ class RimSampling(Sampling):
     bounds allow); everything stays inside the bounds.
     """
 
-    def __init__(self, seeds=()):
+    def __init__(self, seeds=(), pool=None):
         super().__init__()
         self.seeds = [np.asarray(s, dtype=float) for s in seeds]
+        self.pool = None if pool is None else np.asarray(pool, dtype=float).reshape(-1, 4)
 
     def _do(self, problem, n_samples, *args, random_state=None, **kwargs):
         xl, xu = problem.xl.reshape(-1, 4), problem.xu.reshape(-1, 4)
         X = np.empty((n_samples, problem.n_var))
         seeds = self.seeds[:n_samples]
         for k, seed in enumerate(seeds):
-            seed = seed.reshape(-1, 4).copy()
-            seed[:, 3] = [_wrap_into(yaw, lo, hi) for yaw, lo, hi in zip(seed[:, 3], xl[:, 3],
-                                                                          xu[:, 3])]
-            X[k] = np.clip(seed, xl, xu).ravel()
+            X[k] = into_bounds(seed, xl, xu).ravel()
+        m = len(xl)
         for k in range(len(seeds), n_samples):
-            row = []
-            for lo, hi in zip(xl, xu):
-                x, y = _rim_point(lo[:2], hi[:2], random_state)
-                centre = 0.5 * (lo[:2] + hi[:2])
-                aim = np.degrees(np.arctan2(centre[1] - y, centre[0] - x))
-                yaw = _wrap_into(aim + random_state.uniform(-30, 30), lo[3], hi[3])
-                pitch_lo, pitch_hi = max(lo[2], 25.0), min(hi[2], 60.0)
-                if pitch_lo > pitch_hi:
-                    pitch_lo, pitch_hi = lo[2], hi[2]
-                pitch = random_state.uniform(pitch_lo, pitch_hi)
-                row += [x, y, pitch, yaw]
-            X[k] = row
+            if self.pool is not None and len(self.pool) >= m:
+                X[k] = self.pool[random_state.choice(len(self.pool), m, replace=False)].ravel()
+            else:
+                X[k] = np.concatenate([rim_camera(lo, hi, random_state)
+                                       for lo, hi in zip(xl, xu)])
         return X
+
+
+def into_bounds(x, xl, xu):
+    """Decision vector(s) (…, 4) moved into the bounds: yaw by whole turns, the rest
+    clipped."""
+    x = np.asarray(x, dtype=float).reshape(-1, 4).copy()
+    xl, xu = np.asarray(xl).reshape(-1, 4), np.asarray(xu).reshape(-1, 4)
+    xl, xu = np.broadcast_to(xl, x.shape), np.broadcast_to(xu, x.shape)
+    x[:, 3] = [wrap_into(yaw, lo, hi) for yaw, lo, hi in zip(x[:, 3], xl[:, 3], xu[:, 3])]
+    return np.clip(x, xl, xu)
+
+
+def rim_camera(lo, hi, random_state) -> np.ndarray:
+    """One camera's ``[x, y, pitch, yaw]``: on the rim of the placement area within
+    bounds ``lo``, ``hi`` (4,), facing the area's centre with noise."""
+    x, y = _rim_point(lo[:2], hi[:2], random_state)
+    centre = 0.5 * (lo[:2] + hi[:2])
+    aim = np.degrees(np.arctan2(centre[1] - y, centre[0] - x))
+    yaw = wrap_into(aim + random_state.uniform(-30, 30), lo[3], hi[3])
+    pitch_lo, pitch_hi = max(lo[2], 25.0), min(hi[2], 60.0)
+    if pitch_lo > pitch_hi:
+        pitch_lo, pitch_hi = lo[2], hi[2]
+    return np.array([x, y, random_state.uniform(pitch_lo, pitch_hi), yaw])
 
 
 def _rim_point(lo, hi, random_state):
@@ -192,7 +240,7 @@ def _rim_point(lo, hi, random_state):
     return np.array([lo[0], hi[1] - (s - 2 * w - h)])
 
 
-def _wrap_into(angle, lo, hi):
+def wrap_into(angle, lo, hi):
     """An angle in degrees moved by whole turns into [lo, hi], or clipped to it."""
     for turns in (0, -360, 360):
         if lo <= angle + turns <= hi:

@@ -117,11 +117,18 @@ class PoseScenario:
 
 @dataclasses.dataclass
 class OptimizerConfig:
-    """NSGA-II settings: the paper's population, a generation budget and a seed."""
+    """NSGA-II settings: the paper's population, a generation budget and a seed,
+    and the searches around it (docs/design.md, section 5)."""
 
     population: int = 40
     generations: int = 100
     seed: int = 0
+    # Candidate cameras rendered up front: the seeding's choice and NSGA-II's library.
+    candidates: int = 400
+    # New cameras added to the library around the best layouts during NSGA-II.
+    densify_cameras: int = 800
+    # New cameras the refinement after NSGA-II may render (0: no refinement).
+    refine_cameras: int = 400
 
 
 @dataclasses.dataclass
@@ -277,6 +284,9 @@ def _check(scenario, max_voxels):
     validation.integer(src, "optimizer.population", opt.population, at_least=2)
     validation.integer(src, "optimizer.generations", opt.generations, at_least=1)
     validation.seed(src, "optimizer.seed", opt.seed)
+    validation.integer(src, "optimizer.candidates", opt.candidates, at_least=1)
+    validation.integer(src, "optimizer.densify_cameras", opt.densify_cameras, at_least=0)
+    validation.integer(src, "optimizer.refine_cameras", opt.refine_cameras, at_least=0)
 
 
 def _named_entries(src, list_field, entries):

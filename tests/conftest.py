@@ -70,7 +70,7 @@ OPTIMIZATION_CELL = {
     "scenarios": """
   - {name: ready, poses: [ready]}
   - {name: moving, random: {count: 2, moving: one, seed: 1}}""",
-    "optimizer": "{population: 8, generations: 3, seed: 7}",
+    "optimizer": "{population: 8, generations: 3, seed: 7, candidates: 12, refine_cameras: 8}",
 }
 
 BOX_SDF = """\

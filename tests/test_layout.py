@@ -26,6 +26,34 @@ def test_image_right_and_down_with_roll_zero():
     np.testing.assert_allclose(rolled[:, 0], [0, 0, -1], atol=1e-12)
 
 
+def test_paper_table_entries_look_into_the_cell():
+    from drake_occl.layout import camera_transform, paper_table_camera
+    # The fifth manual camera, "facing a vertically downward direction", has pitch 0.
+    down = camera_transform(paper_table_camera("top", 2, 1.675, 0, 90))
+    np.testing.assert_allclose(down.rotation().matrix()[:, 2], [0, 0, -1], atol=1e-12)
+    # The corner cameras of the manual layout: 30 degrees below the horizon, their
+    # optical axes meeting the floor inside the 4 x 3.35 m cell, negative pitch too.
+    for entry in [(0, 0, 60, 45), (4, 0, 60, 135), (4, 3.35, -60, 135), (0, 3.35, -60, 45)]:
+        X_WC = camera_transform(paper_table_camera("c", *entry))
+        axis, origin = X_WC.rotation().matrix()[:, 2], X_WC.translation()
+        assert np.degrees(np.arcsin(-axis[2])) == pytest.approx(30)
+        floor = origin + axis * (-origin[2] / axis[2])
+        assert 0 < floor[0] < 4 and 0 < floor[1] < 3.35, entry
+
+
+def test_shipped_table_one_layouts_are_the_converted_entries():
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).parents[1]
+    check = subprocess.run([sys.executable, str(root / "tools" / "paper_layouts.py"), "--check"],
+                           capture_output=True, text=True)
+    assert check.returncode == 0, check.stderr
+    manual = load_layout(root / "scenarios" / "layouts" / "manual_4.yaml")
+    assert [(c.yaw_deg, c.pitch_deg) for c in manual.cameras] == \
+        [(45, 30), (135, 30), (-135, 30), (-45, 30)]
+
+
 def test_layout_round_trip(tmp_path):
     layout = Layout([CameraPose("a", [0.0, 0.5, 2.28], 45.0, 35.0, 0.0)])
     save_layout(tmp_path / "l.yaml", layout)

@@ -29,9 +29,9 @@ def empty_cell(load_cell, directives="[]"):
 
 
 def labels_of(scenario, X_WCs):
-    evaluator = LayoutEvaluator(scenario, len(X_WCs))
+    evaluator = LayoutEvaluator(scenario)
     q = evaluator.poses["still"][0].q
-    return evaluator.grid, evaluator.labels(evaluator.classifier(X_WCs), q)
+    return evaluator.grid, evaluator.reference_labels(X_WCs, q)
 
 
 def frustum_halfspaces(X_WC):
@@ -219,11 +219,11 @@ class TestEventDrivenUpdates:
                     {arm: [0.3, 0.2, 0, 0, 0.5, 0]}, {arm: [1.2, 0.5, 0.3, 0, 1.0, 0]},
                     {arm: [1.2, 0.5, 0.3, 0, 1.0, 0]}, {arm: [0, 0, 0, 0, 0, 0]}]"""),
                              voxel_size=0.04)
-        evaluator = LayoutEvaluator(scenario, 2)
+        evaluator = LayoutEvaluator(scenario)
         X_WCs = [camera_pose_in_world([0, 0, 2.2], np.radians(45), np.radians(40)),
                  camera_pose_in_world([2, 2, 2.2], np.radians(-135), np.radians(40))]
-        classifier = evaluator.classifier(X_WCs)
+        classifier = FixedCameraClassifier(evaluator.grid, evaluator.cell.camera_model, X_WCs,
+                                           evaluator.tolerance)
         for pose in evaluator.poses["path"]:
-            evaluator.cell.set_positions(evaluator.context, pose.q)
-            depths = evaluator.cell.pooled_depths(evaluator.context)
+            depths = [evaluator.renderer.depth(X_WC, pose.q) for X_WC in X_WCs]
             np.testing.assert_array_equal(classifier.update(depths), classifier.classify(depths))

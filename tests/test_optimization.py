@@ -8,6 +8,7 @@ import pytest
 
 from drake_occl.cli import main
 from drake_occl.optimization import OptimizationSettings, run_optimization
+from drake_occl.scenario import load_scenario
 
 
 @pytest.fixture
@@ -105,11 +106,44 @@ def test_single_scenario_ga(small_cell, tmp_path):
     assert set(pareto["solutions"][0]["uncovered_pct"]) == {"ready", "moving"}
 
 
+def test_nsga2_generations_render_no_camera_beyond_the_library(small_cell, tmp_path):
+    pareto = optimize(small_cell, tmp_path / "run", densify_cameras=0, refine_cameras=0)
+    rows = (tmp_path / "run" / "history.csv").read_text().splitlines()
+    column = rows[0].split(",").index("cameras_rendered")
+    rendered = {int(row.split(",")[column]) for row in rows[1:]}
+    assert rendered == {12}  # the 12 candidates, rendered before the first generation
+    assert pareto["visibility_library"]["misses"] == 12
+
+
+def test_minimum_camera_count(small_cell, tmp_path, capsys):
+    quick = ["--population", "4", "--generations", "2", "--candidates", "6",
+             "--densify-cameras", "0", "--refine-cameras", "0"]
+    out = tmp_path / "easy"
+    assert main(["optimize", str(small_cell), "--out", str(out), "--target-uncovered", "99",
+                 *quick]) == 0
+    summary = json.loads((out / "pareto.json").read_text())
+    assert summary["cameras_needed"] == 1 and summary["counts"][0]["reached"]
+    assert (out / "selected.yaml").read_text() == \
+        (out / summary["counts"][0]["file"]).read_text()
+    assert "1 cameras needed" in capsys.readouterr().out
+
+    out = tmp_path / "hard"
+    assert main(["optimize", str(small_cell), "--out", str(out), "--target-uncovered", "0.01",
+                 "--max-cameras", "2", *quick]) == 1
+    summary = json.loads((out / "pareto.json").read_text())
+    assert summary["cameras_needed"] is None and not (out / "selected.yaml").exists()
+    assert [c["cameras"] for c in summary["counts"]] == [1, 2]
+    assert all(not c["reached"] for c in summary["counts"])
+    err = capsys.readouterr().err
+    assert "even 2 cameras do not keep every scenario at or below 0.01 %" in err
+
+
 @pytest.mark.slow
 def test_short_run_on_the_default_cell_beats_manual_4(tmp_path):
     root = Path(__file__).parents[1]
     pareto = optimize(root / "scenarios" / "three_arm_cell.yaml", tmp_path / "default",
-                      population=12, generations=6, workers=2)
+                      population=12, generations=6, workers=2, candidates=60,
+                      densify_cameras=60, refine_cameras=60)
     (manual,) = [b for b in pareto["baselines"] if b["file"].endswith("manual_4.yaml")]
     chosen = pareto["solutions"][pareto["selected"]]
     assert chosen["feasible"]
@@ -149,10 +183,12 @@ def test_a_folder_with_another_run_is_refused(small_cell, tmp_path, serial_run, 
 
 
 def test_more_than_three_objectives_warn(write_cell, optimization_cell_yaml):
+    from drake_occl.evaluation import LayoutEvaluator
     from drake_occl.placement import CameraPlacementProblem
     names = ["ready", "moving_a", "moving_b", "moving_c"]
     cell = write_cell(optimization_cell_yaml(
         scenarios=f"[{', '.join(f'{{name: {n}, poses: [ready]}}' for n in names)}]"))
+    evaluator = LayoutEvaluator(load_scenario(filename=cell))
     with pytest.warns(UserWarning, match="4 objectives"):
-        problem = CameraPlacementProblem(cell, 2)
+        problem = CameraPlacementProblem(evaluator, 2)
     assert problem.n_obj == 4 and problem.n_ieq_constr == 4

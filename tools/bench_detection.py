@@ -92,7 +92,7 @@ def incremental_frames(deployed, depths, repeats):
     return statistics.median(times), share
 
 
-def robot_motion_frame(evaluator, deployed, depths):
+def robot_motion_frame(evaluator, X_WCs, deployed, depths):
     """Update time from the ready pose to arm_a turned by 10 degrees about axis 1."""
     plant = evaluator.cell.plant
     q = evaluator.poses["ready"][0].q.copy()
@@ -100,8 +100,7 @@ def robot_motion_frame(evaluator, deployed, depths):
     joints = plant.GetPositionsFromArray(arm, q)
     joints[0] += np.radians(10)
     plant.SetPositionsInArray(arm, joints, q)
-    evaluator.cell.set_positions(evaluator.context, q)
-    moved = evaluator.cell.pooled_depths(evaluator.context)
+    moved = [evaluator.renderer.depth(X_WC, q) for X_WC in X_WCs]
     times = []
     for _ in range(5):
         deployed.update(depths)
@@ -139,11 +138,9 @@ def main(argv=None):
                              voxel_size=args.voxel_size)
     layout = load_layout(ROOT / "scenarios" / "layouts" / "manual_6.yaml")
     X_WCs = [camera_transform(c) for c in layout.cameras]
-    evaluator = LayoutEvaluator(scenario, len(X_WCs))
+    evaluator = LayoutEvaluator(scenario)
     grid, model, tol = evaluator.grid, evaluator.cell.camera_model, evaluator.tolerance
-    evaluator.cell.set_camera_poses(evaluator.context, X_WCs)
-    evaluator.cell.set_positions(evaluator.context, evaluator.poses["ready"][0].q)
-    depths = evaluator.cell.pooled_depths(evaluator.context)
+    depths = [evaluator.renderer.depth(X_WC, evaluator.poses["ready"][0].q) for X_WC in X_WCs]
     tests = grid.count * len(X_WCs)
 
     # The deployed detector first, so that the peak memory is its own.
@@ -153,7 +150,7 @@ def main(argv=None):
     deployed.update(depths)  # builds the event-driven state
     deployed_peak_mb = peak_rss_mb()
     incremental_s, changed_share = incremental_frames(deployed, depths, args.repeats)
-    motion_s, motion_share = robot_motion_frame(evaluator, deployed, depths)
+    motion_s, motion_share = robot_motion_frame(evaluator, X_WCs, deployed, depths)
 
     centres = grid.centres()
     reference = numpy_reference(centres, model, X_WCs, depths, tol)

@@ -1,119 +1,139 @@
-"""Benchmark of one optimizer candidate and of a generation, on the default cell.
+"""Benchmark of the optimizer's evaluation on the default cell, against the plain pipeline.
 
-Prints, as medians over repeated runs, with 4 cameras (the manual layout as the
-candidate) at 5 cm and 2 cm voxels: the time of one candidate evaluation (all 21
-poses of the three scenarios), split into rendering (RgbdSensor depth images,
-min-pooled) and classification (voxel projection once per candidate, then
-Algorithm 1 and the statistics per pose); the same candidate with the cameras
-rendering directly at the detection resolution (116x87, no pooling: faster, but
-thin objects between pixel centres are missed, so not equivalent); then the time
-of one generation of --population candidates in 1 and 2 worker processes, and
-evaluations per second.
+Prints medians over repeated runs, at 5 cm voxels, all 21 poses of the three
+scenarios:
+- ``cold_candidate_ms``: the plain reference, a 4-camera candidate evaluated the
+  way the first version did: a Diagram with four RgbdSensors, every camera
+  rendered in every pose, Algorithm 1 over all four at once, statistics per pose;
+- ``camera_visibility_ms``: one camera not seen before, rendered on the 21 poses
+  and packed into its bit sets (what a new camera costs now);
+- ``layout_eval_ms``: a 4-camera layout whose cameras are in the library (a
+  union of bit sets and weighted counts);
+and their ratios; the labels of both paths are compared in the same run. With
+``--optimize`` it also times ``drake-occl optimize`` at population 40 x 100
+generations with 2 workers (about 10 minutes) and reports its selected layout
+against the paper's manual 4-camera layout.
 
-    python tools/bench_optimize.py [--repeats N] [--population P] [--json]
+    python tools/bench_optimize.py [--repeats N] [--optimize] [--json]
 """
 
 import argparse
 import json
-import multiprocessing
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-from pymoo.parallelization import StarmapParallelization
 
+from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import camera_transform, load_layout
 from drake_occl.occlusion_kernel import FixedCameraClassifier
-from drake_occl.placement import CameraPlacementProblem, RimSampling, shared_evaluator
+from drake_occl.placement import layout_from_vector
 from drake_occl.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "three_arm_cell.yaml"
+MANUAL_4 = ROOT / "scenarios" / "layouts" / "manual_4.yaml"
 
 
-def candidate_times(evaluator, X_WCs):
-    """(render_s, classify_s) of one candidate evaluation."""
-    cell, context = evaluator.cell, evaluator.context
-    render = classify = 0.0
-    start = time.perf_counter()
+def cold_candidate(evaluator, cell, context, layout):
+    """The first version's evaluation of a candidate; returns its labels per pose."""
+    X_WCs = [camera_transform(c) for c in layout.cameras]
     cell.set_camera_poses(context, X_WCs)
     classifier = FixedCameraClassifier(evaluator.grid, cell.camera_model, X_WCs,
                                        evaluator.tolerance)
-    classify += time.perf_counter() - start
-    for poses in evaluator.poses.values():
-        for pose in poses:
-            start = time.perf_counter()
-            cell.set_positions(context, pose.q)
-            depths = cell.pooled_depths(context)
-            middle = time.perf_counter()
-            evaluator.coverage.stats(classifier.classify(depths), evaluator.occupied(pose.q))
-            render += middle - start
-            classify += time.perf_counter() - middle
-    return render, classify
+    labels = []
+    for pose in evaluator.pose_list:
+        cell.set_positions(context, pose.q)
+        labels.append(classifier.classify(cell.pooled_depths(context)))
+        evaluator.coverage.stats(labels[-1])
+    return labels
+
+
+def median_ms(function, repeats):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return 1e3 * statistics.median(times)
+
+
+def optimize_run(figures):
+    """Times the paper's budget with 2 workers; adds the selected layout's figures."""
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "drake_occl.cli", "optimize", str(SCENARIO),
+                        "--out", folder, "--population", "40", "--generations", "100",
+                        "--workers", "2"], check=True, stdout=subprocess.DEVNULL)
+        figures["optimize_40x100_2_workers_s"] = time.perf_counter() - start
+        pareto = json.loads((Path(folder) / "pareto.json").read_text())
+    figures["optimize_selected_uncovered_pct"] = \
+        pareto["solutions"][pareto["selected"]]["uncovered_pct"]
+    figures["manual_4_uncovered_pct"] = next(
+        b["uncovered_pct"] for b in pareto["baselines"] if b["file"].endswith("manual_4.yaml"))
+    figures["optimize_cameras_rendered"] = pareto["visibility_library"]["misses"]
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--population", type=int, default=40)
+    parser.add_argument("--optimize", action="store_true",
+                        help="also time optimize at 40 x 100 with 2 workers (~10 min)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
-    layout = load_layout(ROOT / "scenarios" / "layouts" / "manual_4.yaml")
-    X_WCs = [camera_transform(c) for c in layout.cameras]
+    scenario = load_scenario(filename=SCENARIO, voxel_size=0.05)
+    layout = load_layout(MANUAL_4)
+    evaluator = LayoutEvaluator(scenario)
+    cell = build_cell_diagram(scenario, [c.name for c in layout.cameras])
+    context = cell.create_context()
 
-    figures = {}
-    for label, voxel_size in (("5cm", 0.05), ("2cm", 0.02)):
-        evaluator = shared_evaluator(SCENARIO, voxel_size, len(X_WCs))
-        candidate_times(evaluator, X_WCs)  # warm up: compiled kernels, occupancy
-        runs = [candidate_times(evaluator, X_WCs) for _ in range(args.repeats)]
-        figures[f"candidate_ms_{label}"] = 1e3 * statistics.median([r + c for r, c in runs])
-        figures[f"render_ms_{label}"] = 1e3 * statistics.median([r for r, _ in runs])
-        figures[f"classify_ms_{label}"] = 1e3 * statistics.median([c for _, c in runs])
-    low = load_scenario(filename=SCENARIO, voxel_size=0.05)
-    low.camera.width, low.camera.height = low.downsample
-    evaluator = LayoutEvaluator(low, len(X_WCs))
-    candidate_times(evaluator, X_WCs)
-    runs = [candidate_times(evaluator, X_WCs) for _ in range(args.repeats)]
-    figures["candidate_ms_5cm_rendered_at_detection_size"] = 1e3 * statistics.median(
-        [r + c for r, c in runs])
-    figures["render_ms"] = figures["render_ms_5cm"]
-    figures["classify_ms"] = figures["classify_ms_5cm"]
-    figures["poses"] = sum(len(p) for p in evaluator.poses.values())
+    reference = cold_candidate(evaluator, cell, context, layout)  # warm up too
+    results = evaluator.evaluate_layout(layout, keep_labels=True)
+    ours = [p.labels for r in results for p in r.poses]
+    if not all(np.array_equal(a, b) for a, b in zip(reference, ours)):
+        sys.exit("the per-camera labels differ from the plain pipeline's")
 
-    problem = CameraPlacementProblem(SCENARIO, len(X_WCs), 0.05)
-    X = RimSampling().do(problem, args.population, random_state=np.random.default_rng(0)).get("X")
-    for workers in (1, 2):
-        pool = None
-        if workers > 1:
-            pool = multiprocessing.get_context("spawn").Pool(workers)
-            problem = CameraPlacementProblem(
-                SCENARIO, len(X_WCs), 0.05,
-                elementwise_runner=StarmapParallelization(pool.starmap))
-            problem.evaluate(X[:workers * 2])  # warm up: each worker builds its diagram
-        start = time.perf_counter()
-        problem.evaluate(X)
-        seconds = time.perf_counter() - start
-        if pool is not None:
-            pool.terminate()
-        figures[f"generation_s_{workers}_workers"] = seconds
-        figures[f"evaluations_per_s_{workers}_workers"] = args.population / seconds
-
+    rng = np.random.default_rng(0)
+    new_cameras = iter(layout_from_vector(
+        scenario.placement, rng.uniform(np.tile([0, 0, 20, -180], 50),
+                                        np.tile([4, 3.35, 60, 180], 50))).cameras)
+    figures = {
+        "poses": len(evaluator.pose_list), "voxels": evaluator.grid.count,
+        "cold_candidate_ms": median_ms(
+            lambda: cold_candidate(evaluator, cell, context, layout), args.repeats),
+        "camera_visibility_ms": median_ms(
+            lambda: evaluator.library.slots([next(new_cameras)]), args.repeats),
+        "layout_eval_ms": median_ms(lambda: evaluator.layout_figures(layout), 20 * args.repeats),
+        "camera_bytes": evaluator.library.camera_bytes,
+    }
+    figures["cold_over_layout_eval"] = figures["cold_candidate_ms"] / figures["layout_eval_ms"]
+    figures["cold_over_four_new_cameras"] = (figures["cold_candidate_ms"]
+                                             / (4 * figures["camera_visibility_ms"]))
+    if args.optimize:
+        optimize_run(figures)
     if args.json:
         print(json.dumps(figures))
         return
-    print(f"default cell, 4 cameras, {figures['poses']} poses, medians of {args.repeats} runs")
-    for label, target in (("5cm", 250), ("2cm", 1000)):
-        print(f"candidate at {label}: {figures[f'candidate_ms_{label}']:7.1f} ms "
-              f"(render {figures[f'render_ms_{label}']:.1f} ms + classify "
-              f"{figures[f'classify_ms_{label}']:.1f} ms; target <= {target} ms)")
-    print(f"candidate at 5cm rendered at 116x87 (not equivalent): "
-          f"{figures['candidate_ms_5cm_rendered_at_detection_size']:7.1f} ms")
-    for workers in (1, 2):
-        print(f"generation of {args.population}, {workers} worker(s): "
-              f"{figures[f'generation_s_{workers}_workers']:6.1f} s = "
-              f"{figures[f'evaluations_per_s_{workers}_workers']:.2f} evaluations/s")
+    print(f"default cell at 5 cm ({figures['voxels']} voxels), {figures['poses']} poses, "
+          f"4 cameras; medians of {args.repeats} runs; labels equal to the plain pipeline")
+    print(f"cold candidate (plain pipeline):  {figures['cold_candidate_ms']:8.1f} ms")
+    print(f"one new camera on every pose:     {figures['camera_visibility_ms']:8.1f} ms "
+          f"(target <= 300 ms; {figures['camera_bytes'] / 1024:.0f} KiB)")
+    print(f"layout from cached cameras:       {figures['layout_eval_ms']:8.3f} ms "
+          f"(target <= 2 ms): {figures['cold_over_layout_eval']:.0f}x faster than cold")
+    print(f"cold candidate / 4 new cameras:   {figures['cold_over_four_new_cameras']:8.2f}")
+    if args.optimize:
+        print(f"optimize 40 x 100, 2 workers:     {figures['optimize_40x100_2_workers_s']:8.1f} s "
+              f"(target <= 600 s), {figures['optimize_cameras_rendered']} cameras rendered")
+        for name, pct in figures["optimize_selected_uncovered_pct"].items():
+            manual = figures["manual_4_uncovered_pct"][name]
+            print(f"  {name}: selected {pct:.2f} % vs manual_4 {manual:.2f} % "
+                  f"({100 * (1 - pct / manual):.1f} % less)")
 
 
 if __name__ == "__main__":

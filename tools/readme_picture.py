@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 from drake_occl.cell_diagram import build_cell_diagram  # noqa: E402
 from drake_occl.coverage_map import draw_coverage_map  # noqa: E402
 from drake_occl.evaluation import LayoutEvaluator  # noqa: E402
-from drake_occl.layout import camera_pose_in_world, camera_transform, load_layout  # noqa: E402
+from drake_occl.layout import camera_pose_in_world, load_layout  # noqa: E402
 from drake_occl.scenario import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,10 +28,9 @@ def main():
     args = parser.parse_args()
     scenario = load_scenario(filename=ROOT / "scenarios" / "three_arm_cell.yaml")
     layout = load_layout(args.layout)
-    evaluator = LayoutEvaluator(scenario, len(layout.cameras))
+    evaluator = LayoutEvaluator(scenario)
     pose = evaluator.poses["ready"][0]
-    labels = evaluator.labels(evaluator.classifier([camera_transform(c) for c in layout.cameras]),
-                              pose.q)
+    labels = evaluator.evaluate_layout(layout, keep_labels=True, names=["ready"])[0].poses[0].labels
     # A second diagram of the cell with one viewer camera, for the colour picture.
     view = build_cell_diagram(scenario, ["viewer"])
     context = view.create_context()

@@ -1,31 +1,37 @@
 """Reproduces Table I of the paper on the default cell.
 
-For 4, 5 and 6 cameras: the manual layout (scenarios/layouts/manual_N.yaml), a
-single-scenario GA on ``ready`` (the paper's single scenario optimization) and the
-multi-scenario NSGA-II; then ``report`` on all nine layouts with 25 unseen random
-poses. Writes into --out: ``table1.md`` (our table beside the paper's), one run
-folder per optimization (each resumable: rerunning the tool continues or reuses
-them) and coverage maps of every layout's worst poses.
+For 4, 5 and 6 cameras: the paper's manual layout (scenarios/layouts/manual_N.yaml),
+the paper's own optimized layouts converted to our conventions
+(scenarios/layouts/paper/), a single-scenario GA on ``ready`` and the
+multi-scenario NSGA-II, all six runs in one process sharing one camera
+visibility library; then every layout on the three scenarios and on 25 unseen
+random poses (seed 2024). Writes into --out: ``table1.md`` (our table beside the
+paper's), ``table1.json``, one run folder per optimization (each resumable:
+rerunning the tool continues or reuses them) and coverage maps of every layout's
+worst poses.
 
-    python tools/table1.py [--out out/table1] [--workers 2] [--paper]
+    python tools/table1.py [--out out/table1] [--workers 2] [--paper] [--json]
 
-Quick settings by default (population 20, 12 generations: about 15 minutes on two
-cores); ``--paper`` uses the paper's population 40 and 100 generations.
+Quick settings by default (population 20, 12 generations); ``--paper`` uses the
+paper's population 40 and 100 generations.
 """
 
 import argparse
-import contextlib
-import io
 import json
 import sys
 import time
 from pathlib import Path
 
-from drake_occl.cli import main as drake_occl
-from drake_occl.optimization import OptimizationSettings, run_optimization
+from drake_occl.coverage_map import save_coverage_maps
+from drake_occl.evaluation import LayoutEvaluator
+from drake_occl.layout import load_layout
+from drake_occl.optimization import OptimizationSession, OptimizationSettings, run_optimization
+from drake_occl.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "three_arm_cell.yaml"
+LAYOUTS = ROOT / "scenarios" / "layouts"
+COLUMNS = ["ready", "one_moves", "all_move", "random"]
 
 # Table I of the paper: uncovered % in scenarios 1-3 and on 25 random poses.
 PAPER = {
@@ -37,7 +43,7 @@ PAPER = {
 }
 
 
-def optimized_layout(out, method, cameras, settings):
+def optimized_layout(out, method, cameras, settings, session):
     """Runs (or resumes, or reuses) one optimization; returns its selected layout file."""
     folder = out / "runs" / f"{method}_{cameras}"
     if (folder / "pareto.json").exists():
@@ -47,17 +53,8 @@ def optimized_layout(out, method, cameras, settings):
     run_optimization(OptimizationSettings(
         str(SCENARIO), str(folder), cameras=cameras, resume=resume,
         single="ready" if method == "single" else None, **settings),
-        progress=lambda line: print(f"{folder.name}: {line}", file=sys.stderr))
+        progress=lambda line: print(f"{folder.name}: {line}", file=sys.stderr), session=session)
     return folder / "selected.yaml"
-
-
-def capture(args):
-    buffer = io.StringIO()
-    with contextlib.redirect_stdout(buffer):
-        status = drake_occl(args)
-    if status != 0:
-        sys.exit(f"drake-occl {' '.join(args)} failed with status {status}")
-    return buffer.getvalue()
 
 
 def main():
@@ -66,40 +63,71 @@ def main():
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--paper", action="store_true",
                         help="the paper's settings: population 40, 100 generations")
+    parser.add_argument("--json", action="store_true", help="print the rows as JSON")
     args = parser.parse_args()
     out = Path(args.out)
     (out / "maps").mkdir(parents=True, exist_ok=True)
     settings = dict(population=40 if args.paper else 20, generations=100 if args.paper else 12,
                     seed=0, workers=args.workers)
     started = time.monotonic()
-    rows = []
-    for cameras in (4, 5, 6):
-        rows.append(("manual", cameras, ROOT / "scenarios" / "layouts" / f"manual_{cameras}.yaml"))
-        for method in ("single", "multi"):
-            rows.append((method, cameras, optimized_layout(out, method, cameras, settings)))
-    layout_args = [arg for _, _, path in rows for arg in ("--layout", str(path))]
-    report = json.loads(capture(["report", str(SCENARIO), *layout_args, "--random-poses", "25",
-                                 "--json"]))
+    scenario = load_scenario(filename=SCENARIO)
+    rows = [(method, cameras, LAYOUTS / name)
+            for cameras in (4, 5, 6)
+            for method, name in (("manual", f"manual_{cameras}.yaml"),
+                                 ("paper_single", f"paper/single_{cameras}.yaml"),
+                                 ("paper_multi", f"paper/multi_{cameras}.yaml"))]
+    session = OptimizationSession(scenario, SCENARIO, None, args.workers)
+    try:
+        for cameras in (4, 5, 6):
+            for method in ("single", "multi"):
+                rows.append((method, cameras,
+                             optimized_layout(out, method, cameras, settings, session)))
+    finally:
+        session.close()
+    optimized_s = time.monotonic() - started
+    evaluator = LayoutEvaluator(scenario)
+    evaluator.add_unseen_random_poses(25, 2024)
+    table = []
     for method, cameras, path in rows:
-        capture(["detect", str(SCENARIO), "--layout", str(path),
-                 "--map", str(out / "maps" / f"{method}_{cameras}.png")])
-    (out / "table1.md").write_text(table_markdown(rows, report, settings, started))
-    print((out / "table1.md").read_text())
+        layout = load_layout(path)
+        results = evaluator.evaluate_layout(layout, keep_labels=True)
+        table.append({"method": method, "cameras": cameras, "layout": str(path.relative_to(ROOT))
+                      if path.is_relative_to(ROOT) else str(path),
+                      **{f"{r.name}_pct": r.summary.uncovered_pct for r in results},
+                      **{f"{r.name}_m3": r.summary.uncovered_m3 for r in results}})
+        save_coverage_maps(out / "maps" / f"{method}_{cameras}.png", evaluator.grid,
+                           [(f"{r.name}: {r.worst_pose.pose}, "
+                             f"{r.worst_pose.stats.uncovered_pct:.2f} % uncovered",
+                             r.worst_pose.labels) for r in results[:3]],
+                           layout.cameras, scenario.critical_regions)
+    timing = {"optimizations_s": optimized_s, "total_s": time.monotonic() - started}
+    (out / "table1.json").write_text(json.dumps({"settings": settings, "timing": timing,
+                                                 "rows": table}, indent=1))
+    (out / "table1.md").write_text(table_markdown(table, settings, timing))
+    if args.json:
+        print(json.dumps([{k: row[k] for k in ("method", "cameras", "ready_pct", "one_moves_pct",
+                                                "all_move_pct", "random_pct", "layout")}
+                          for row in table]))
+    else:
+        print((out / "table1.md").read_text())
 
 
-def table_markdown(rows, report, settings, started):
-    names = ["ready", "one_moves", "all_move", "random"]
+def table_markdown(table, settings, timing):
     lines = [
         f"Default cell, {settings['population']} x {settings['generations']} generations "
-        f"(seed {settings['seed']}), 5 cm voxels, 25 random unseen poses (seed 2024); "
-        f"{(time.monotonic() - started) / 60:.0f} min on this machine.", "",
-        "| method | cameras | " + " | ".join(f"{n} m3 / % (paper %)" for n in names) + " |",
-        "|---|---|" + "---|" * len(names)]
-    for (method, cameras, _), row in zip(rows, report["layouts"]):
-        cells = [f"{row['scenarios'][n]['uncovered_m3']:.2f} / "
-                 f"{row['scenarios'][n]['uncovered_pct']:.2f} ({paper})"
-                 for n, paper in zip(names, PAPER[(method, cameras)])]
-        lines.append(f"| {method} | {cameras} | " + " | ".join(cells) + " |")
+        f"(seed {settings['seed']}, {settings['workers']} workers), 5 cm voxels, 25 random "
+        f"unseen poses (seed 2024); the six optimizations took "
+        f"{timing['optimizations_s'] / 60:.1f} min, everything {timing['total_s'] / 60:.1f} min "
+        "on this machine. Uncovered m3 / % on our cell, the paper's % on its own cell in "
+        "brackets (the paper_* rows are the paper's layouts, evaluated on our cell).", "",
+        "| method | cameras | " + " | ".join(f"{n} m3 / % (paper %)" for n in COLUMNS) + " |",
+        "|---|---|" + "---|" * len(COLUMNS)]
+    for row in table:
+        key = (row["method"].removeprefix("paper_"), row["cameras"])
+        paper = PAPER[key] if key in PAPER else ("-",) * len(COLUMNS)
+        cells = [f"{row[f'{n}_m3']:.2f} / {row[f'{n}_pct']:.2f} ({p})"
+                 for n, p in zip(COLUMNS, paper)]
+        lines.append(f"| {row['method']} | {row['cameras']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -1,11 +1,36 @@
-# The paper's manual layout with 6 cameras (Table I), in our conventions:
-# cameras at the top corners of the work space facing its centre, 40 deg down
-# a fifth at the top centre looking straight down
-# a sixth at the centre of the long side y = 0 that holds two arms
+# The paper's manual layout with 6 cameras, from the paper's Table I.
+# Table I gives [x, y, pitch, yaw] with pitch from the vertical and a negative
+# pitch tilting toward (cos yaw, -sin yaw); ours: pitch_deg = 90 - |pitch|,
+# yaw_deg = yaw if pitch >= 0 else -yaw, at z = 2.28 m (tools/paper_layouts.py).
+# Table I entries, in order: [0, 0, 60, 45], [4, 0, 60, 135], [4, 3.35, -60, 135], [0, 3.35, -60, 45], [2, 1.675, 0, 90], [2, 0, 45, 90]
 cameras:
-  - {name: corner_0, position: [0, 0, 2.28], yaw_deg: 39.9, pitch_deg: 40, roll_deg: 0}
-  - {name: corner_1, position: [4, 0, 2.28], yaw_deg: 140.1, pitch_deg: 40, roll_deg: 0}
-  - {name: corner_2, position: [4, 3.35, 2.28], yaw_deg: -140.1, pitch_deg: 40, roll_deg: 0}
-  - {name: corner_3, position: [0, 3.35, 2.28], yaw_deg: -39.9, pitch_deg: 40, roll_deg: 0}
-  - {name: top_centre, position: [2.0, 1.675, 2.28], yaw_deg: 90, pitch_deg: 90, roll_deg: 0}
-  - {name: long_side, position: [2.0, 0.0, 2.28], yaw_deg: 90, pitch_deg: 45, roll_deg: 0}
+- name: corner_0
+  position: [0.0, 0.0, 2.28]
+  yaw_deg: 45.0
+  pitch_deg: 30.0
+  roll_deg: 0.0
+- name: corner_1
+  position: [4.0, 0.0, 2.28]
+  yaw_deg: 135.0
+  pitch_deg: 30.0
+  roll_deg: 0.0
+- name: corner_2
+  position: [4.0, 3.35, 2.28]
+  yaw_deg: -135.0
+  pitch_deg: 30.0
+  roll_deg: 0.0
+- name: corner_3
+  position: [0.0, 3.35, 2.28]
+  yaw_deg: -45.0
+  pitch_deg: 30.0
+  roll_deg: 0.0
+- name: top_centre
+  position: [2.0, 1.675, 2.28]
+  yaw_deg: 90.0
+  pitch_deg: 90.0
+  roll_deg: 0.0
+- name: long_side
+  position: [2.0, 0.0, 2.28]
+  yaw_deg: 90.0
+  pitch_deg: 45.0
+  roll_deg: 0.0

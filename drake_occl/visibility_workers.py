@@ -1,0 +1,105 @@
+"""Computing camera visibilities in parallel: a process pool or a Dask cluster.
+
+Rendering is what a new camera costs, and cameras are independent, so the
+optimizer hands each batch of unseen cameras to workers. A worker builds its own
+:class:`~drake_occl.camera_visibility.VisibilityRenderer` once, from the scenario
+file and the run's pose positions, and returns packed bit sets, so results are
+identical to computing in the main process.
+"""
+
+import hashlib
+import multiprocessing
+import os
+
+import numpy as np
+
+from drake_occl.errors import InputError
+
+_RENDERERS = {}  # in a worker: (scenario, voxel size, positions digest) -> renderer
+
+
+def _renderer(spec):
+    scenario_path, voxel_size, positions = spec
+    key = (scenario_path, voxel_size, hashlib.sha1(positions.tobytes()).hexdigest())
+    if key not in _RENDERERS:
+        from drake_occl.camera_visibility import VisibilityRenderer
+        from drake_occl.scenario import load_scenario
+        scenario = load_scenario(filename=scenario_path, voxel_size=voxel_size)
+        _RENDERERS[key] = VisibilityRenderer(scenario, positions)
+    return _RENDERERS[key]
+
+
+def _pool_init(spec):
+    global _POOL_SPEC
+    _POOL_SPEC = spec
+
+
+def _pool_compute(camera):
+    return _renderer(_POOL_SPEC).compute(camera)
+
+
+def _dask_compute(camera, spec):
+    return _renderer(spec).compute(camera)
+
+
+def usable_cores() -> int:
+    """The CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class VisibilityWorkers:
+    """``compute_many`` for a VisibilityLibrary, in ``workers`` processes or on Dask.
+
+    ``positions``: (P, num_positions) float64, the evaluator's pose list. With one
+    worker and no Dask address, ``compute_many`` is None: compute in process.
+    """
+
+    def __init__(self, scenario_path, voxel_size, positions, workers=1, dask_address=None):
+        self.spec = (str(scenario_path), voxel_size, np.ascontiguousarray(positions))
+        self.pool = self.client = None
+        self.workers = workers
+        if dask_address:
+            self.client = _connect_dask(dask_address)
+            self._spec_future = self.client.scatter([self.spec], broadcast=True)[0]
+        elif workers > 1:
+            self.pool = multiprocessing.get_context("spawn").Pool(
+                workers, initializer=_pool_init, initargs=(self.spec,))
+
+    @property
+    def compute_many(self):
+        if self.client is not None:
+            return self._compute_dask
+        if self.pool is not None:
+            return self._compute_pool
+        return None
+
+    def _compute_pool(self, cameras):
+        return self.pool.map(_pool_compute, cameras, chunksize=1)
+
+    def _compute_dask(self, cameras):
+        futures = self.client.map(_dask_compute, cameras, spec=self._spec_future, pure=False)
+        return self.client.gather(futures)
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool = None
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+
+
+def _connect_dask(address):
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise InputError("--dask", None, "needs dask.distributed (pip install "
+                         "'drake-occl[dask]')") from None
+    try:
+        return Client(address, timeout=10)
+    except Exception as error:  # OSError, TimeoutError, ValueError by address form
+        raise InputError("--dask", None, f"cannot reach the Dask scheduler at '{address}': "
+                         f"{type(error).__name__}") from None
