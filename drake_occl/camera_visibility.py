@@ -104,28 +104,24 @@ class VisibilityRenderer:
         return CameraVisibility(in_frustum, covered)
 
 
-@numba.njit(parallel=True, cache=True, boundscheck=False)
+@numba.njit(cache=True, boundscheck=False)
 def _pack_in_frustum(pixels, words):
-    n = pixels.size
-    for w in numba.prange(words.size):
-        word = np.uint64(0)
-        for b in range(min(64, n - w * 64)):
-            if pixels[w * 64 + b] >= 0:
-                word |= np.uint64(1) << np.uint64(b)
-        words[w] = word
+    """Sets bit i of ``words`` where voxel i projects into the image. One thread:
+    workers already use every core."""
+    words[:] = 0
+    for i in range(pixels.size):
+        if pixels[i] >= 0:
+            words[i >> 6] |= np.uint64(1) << np.uint64(i & 63)
 
 
-@numba.njit(parallel=True, cache=True, boundscheck=False)
+@numba.njit(cache=True, boundscheck=False)
 def _pack_covered(pixels, depths, thresholds, words):
-    n = pixels.size
-    for w in numba.prange(words.size):
-        word = np.uint64(0)
-        for b in range(min(64, n - w * 64)):
-            i = w * 64 + b
-            p = pixels[i]
-            if p >= 0 and depths[i] <= thresholds[p]:
-                word |= np.uint64(1) << np.uint64(b)
-        words[w] = word
+    """Sets bit i of ``words`` where voxel i lies in front of the measured surface."""
+    words[:] = 0
+    for i in range(pixels.size):
+        p = pixels[i]
+        if p >= 0 and depths[i] <= thresholds[p]:
+            words[i >> 6] |= np.uint64(1) << np.uint64(i & 63)
 
 
 class VisibilityLibrary:

@@ -10,6 +10,7 @@ so a ray that falls in low-resolution pixel ``j`` always falls in one of them.
 
 import dataclasses
 
+import numba
 import numpy as np
 
 
@@ -71,15 +72,28 @@ class DepthCameraModel:
             raise ValueError(
                 f"depth image is {depth.shape[1]}x{depth.shape[0]}, expected "
                 f"{self.rendered_width}x{self.rendered_height} or {self.width}x{self.height}")
-        depth = np.nan_to_num(depth, nan=0.0, posinf=np.inf)
-        return _min_pool_axis(_min_pool_axis(depth, self.height, 0), self.width, 1)
+        pooled = np.empty((self.height, self.width), dtype=np.float32)
+        _min_pool(depth, pooled)
+        return pooled
 
 
-def _min_pool_axis(image, out_size, axis):
-    """Min over the (possibly one-pixel overlapping) blocks of one axis."""
-    size = image.shape[axis]
-    starts = (np.arange(out_size) * size) // out_size
-    ends = -((-(np.arange(1, out_size + 1) * size)) // out_size)  # ceil
-    pooled = np.minimum.reduceat(image, starts, axis=axis)
-    # reduceat's blocks end where the next starts; add the shared edge pixel.
-    return np.minimum(pooled, np.take(image, ends - 1, axis=axis))
+@numba.njit(cache=True, boundscheck=False)
+def _min_pool(depth, pooled):
+    """Min over each low-resolution pixel's block of rendered pixels (blocks may
+    share an edge pixel), NaN counted as 0. One thread: callers render in parallel
+    processes already."""
+    H, W = depth.shape
+    h, w = pooled.shape
+    for v in range(h):
+        r0, r1 = (v * H) // h, -((-(v + 1) * H) // h)
+        for u in range(w):
+            c0, c1 = (u * W) // w, -((-(u + 1) * W) // w)
+            least = np.float32(np.inf)
+            for r in range(r0, r1):
+                for c in range(c0, c1):
+                    d = depth[r, c]
+                    if d != d:  # NaN: no measurement
+                        d = np.float32(0.0)
+                    if d < least:
+                        least = d
+            pooled[v, u] = least

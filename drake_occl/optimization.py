@@ -36,7 +36,6 @@ import dill
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.algorithms.soo.nonconvex.ga import GA
-from pymoo.decomposition.asf import ASF
 from pymoo.indicators.hv import HV
 from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
@@ -352,20 +351,16 @@ def _clock(seconds):
 
 
 def select_solution(F):
-    """Index of the balanced compromise of a front: equal-weight ASF on objectives
-    normalized to the front's ideal and nadir (pymoo's decomposition)."""
+    """Index of the minimax solution of a front: the least uncovered percent in its
+    worst scenario, ties broken by the mean over the scenarios. The objectives share
+    one unit (percent of the same work space), so they compare as they are, and a
+    safety system is as good as its worst scenario."""
     F = np.asarray(F, dtype=float)
-    if len(F) == 1:
-        return 0
-    ideal, nadir = F.min(axis=0), F.max(axis=0)
-    span = np.where(nadir - ideal > 0, nadir - ideal, 1.0)
-    weights = np.full(F.shape[1], 1.0 / F.shape[1])
-    return int(np.argmin(ASF().do((F - ideal) / span, weights)))
+    return int(np.lexsort((F.mean(axis=1), F.max(axis=1)))[0])
 
 
-SELECTION_RULE = ("balanced compromise: the feasible solution minimizing the equal-weight "
-                  "achievement scalarizing function (pymoo ASF) of the objectives normalized "
-                  "to the front's ideal and nadir points")
+SELECTION_RULE = ("minimax: the feasible solution whose worst scenario leaves the least "
+                  "uncovered percent, ties broken by the mean over the scenarios")
 
 
 def _write_results(out, front, problem, history, scenario, config, manual, library):

@@ -126,9 +126,9 @@ class OptimizerConfig:
     # Candidate cameras rendered up front: the seeding's choice and NSGA-II's library.
     candidates: int = 400
     # New cameras added to the library around the best layouts during NSGA-II.
-    densify_cameras: int = 800
+    densify_cameras: int = 1200
     # New cameras the refinement after NSGA-II may render (0: no refinement).
-    refine_cameras: int = 400
+    refine_cameras: int = 800
 
 
 @dataclasses.dataclass

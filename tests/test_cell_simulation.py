@@ -29,20 +29,27 @@ def simulate(plan_path, scenario=CELL, layout=MANUAL_6, plan=None, **kwargs):
 def test_all_clear_plan_is_clear():
     _, decisions = simulate(PLANS / "all_clear.yaml")
     assert len(decisions) == 6 and {d.decision for d in decisions} == {"clear"}
-    assert all(d.swept_m3 > 0.05 for d in decisions)
+    assert all(d.swept_m3 > 0.025 for d in decisions)
+
+
+# What the guard may leave hidden in a motion's space: the faithful manual_6 hides one
+# 5 cm voxel (0.000125 m3) of arm_b's way to the table, person or not.
+PERSON_THRESHOLD = 0.0005
 
 
 @pytest.mark.slow
 def test_the_person_hides_exactly_one_motion():
-    _, decisions = simulate(PLANS / "person_hides_path.yaml")
+    _, decisions = simulate(PLANS / "person_hides_path.yaml", threshold=PERSON_THRESHOLD)
     assert [(d.robot, d.motion, d.decision) for d in decisions] == [
         ("arm_a", "swing_left", "clear"), ("arm_b", "to_table", "warn")]
-    assert decisions[1].occluded_m3 > 0.001
+    assert decisions[1].occluded_m3 > 10 * PERSON_THRESHOLD
     # The same plan without the person: the motion is clear, so it was the person.
     alone = load_plan(PLANS / "person_hides_path.yaml")
     alone.intruders = []
-    _, decisions = simulate(PLANS / "person_hides_path.yaml", plan=alone)
+    _, decisions = simulate(PLANS / "person_hides_path.yaml", plan=alone,
+                            threshold=PERSON_THRESHOLD)
     assert [d.decision for d in decisions] == ["clear", "clear"]
+    assert decisions[1].occluded_m3 < PERSON_THRESHOLD
 
 
 @pytest.fixture

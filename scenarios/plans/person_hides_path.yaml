@@ -2,7 +2,8 @@
 # the space arm_b is about to sweep from the cameras; the guard warns on that
 # motion, and only on it.
 #   drake-occl simulate scenarios/three_arm_cell.yaml \
-#     --layout scenarios/layouts/manual_6.yaml --plan scenarios/plans/person_hides_path.yaml
+#     --layout scenarios/layouts/manual_6.yaml --plan scenarios/plans/person_hides_path.yaml \
+#     --threshold 0.0005
 duration: 7.0
 robots:
   arm_a:
