@@ -1,6 +1,7 @@
 # Two entry points for a fresh machine (Python >= 3.10 with venv):
 #   make demo   creates .venv, installs drake-occl and runs the main job on the default cell:
-#               a quick optimization of four cameras, the report against the manual layout,
+#               a quick optimization of four cameras (about 2 minutes), the report against the
+#               paper's manual layout,
 #               and the pictures, all in out/demo (rewritten on every run)
 #   make test   creates .venv, installs drake-occl with its test tools, lints and runs the tests
 #               (all but those marked slow; make test-slow runs those)
@@ -19,7 +20,8 @@ $(BIN)/drake-occl: pyproject.toml
 .PHONY: demo test test-slow
 demo: $(BIN)/drake-occl
 	rm -rf $(DEMO)
-	$(BIN)/drake-occl optimize $(CELL) --out $(DEMO) --population 12 --generations 6 --workers 2
+	$(BIN)/drake-occl optimize $(CELL) --out $(DEMO) --population 20 --generations 30 \
+		--candidates 120 --densify-cameras 120 --refine-cameras 200 --workers 2
 	$(BIN)/drake-occl report $(CELL) --layout scenarios/layouts/manual_4.yaml \
 		--layout $(DEMO)/selected.yaml --markdown > $(DEMO)/report.md
 	$(BIN)/drake-occl detect $(CELL) --layout $(DEMO)/selected.yaml --map $(DEMO)/selected_map.png \
