@@ -8,7 +8,8 @@ that contains it. :class:`CameraVisibility` holds those sets for one camera,
 :class:`VisibilityRenderer` computes them (one sensor, moved per camera),
 :class:`VisibilityLibrary` keeps them under a memory limit, and
 :func:`layout_volumes` / :func:`layout_labels` turn a layout's cameras back into
-volumes and labels with a few word-wide ORs.
+volumes and labels with a few word-wide ORs, and :func:`coverage_depth` counts how
+many of them see each voxel (redundancy: the volume seen by at least k cameras).
 
 Bit sets are (words,) uint64 arrays over voxel indices: voxel ``i`` is bit
 ``i % 64`` of word ``i // 64``; the bits past the last voxel are 0.
@@ -239,22 +240,37 @@ class VoxelWeights:
 def layout_volumes(library, slots, weights, pose_indices):
     """Covered and in-sight volume of a layout, per pose.
 
-    ``slots``: (M,) int64, the layout's cameras in ``library``; ``pose_indices``:
-    (K,) int64 poses to count. Returns (covered (K,) float64 [m3], in_sight float64
-    [m3]); the occluded volume is ``in_sight - covered`` and the volume out of sight
-    ``workspace - in_sight`` (in-sight sets do not change with the pose).
+    ``slots``: (M,) int64, the layout's cameras in ``library`` (M may be 0: nothing
+    seen); ``pose_indices``: (K,) int64 poses to count. Returns (covered (K,)
+    float64 [m3], in_sight float64 [m3]); the occluded volume is ``in_sight -
+    covered`` and the volume out of sight ``workspace - in_sight`` (in-sight sets
+    do not change with the pose).
     """
-    out = np.empty(len(pose_indices))
-    _union_volumes(library.covered, slots, np.asarray(pose_indices, dtype=np.int64),
-                   weights.full, weights.offsets, weights.bits, weights.delta, out)
-    in_sight = np.empty(1)
-    _union_volumes(library.in_frustum[:, None, :], slots, np.zeros(1, np.int64),
-                   weights.full, weights.offsets, weights.bits, weights.delta, in_sight)
+    out = np.zeros(len(pose_indices))
+    in_sight = np.zeros(1)
+    if len(slots):
+        _union_volumes(library.covered, slots, np.asarray(pose_indices, dtype=np.int64),
+                       weights.full, weights.offsets, weights.bits, weights.delta, out)
+        _union_volumes(library.in_frustum[:, None, :], slots, np.zeros(1, np.int64),
+                       weights.full, weights.offsets, weights.bits, weights.delta, in_sight)
     return out, float(in_sight[0])
 
 
-def region_ratios(library, slots, region_indices, region_weights, pose_indices):
-    """Covered share of a region's free volume in each pose.
+def coverage_depth(library, slots, weights, pose_indices) -> np.ndarray:
+    """(K, M) float64 [m3]: per pose, the volume covered by at least k = 1..M of the
+    layout's M cameras (``slots``, (M,) int64; column k - 1 for k). Column 0 is the
+    covered volume of :func:`layout_volumes`; the columns never increase."""
+    out = np.zeros((len(pose_indices), len(slots)))
+    if len(slots):
+        _depth_volumes(library.covered, slots, np.asarray(pose_indices, dtype=np.int64),
+                       weights.full, weights.offsets, weights.bits, weights.delta, out)
+    return out
+
+
+def region_ratios(library, slots, region_indices, region_weights, pose_indices,
+                  min_cameras=1):
+    """Share of a region's free volume covered by at least ``min_cameras`` cameras,
+    in each pose.
 
     ``region_indices``: (R,) int64 voxel indices of the region; ``region_weights``:
     (K, R) float64, per counted pose the overlap volume of each voxel with the region,
@@ -263,7 +279,8 @@ def region_ratios(library, slots, region_indices, region_weights, pose_indices):
     """
     out = np.empty(len(pose_indices))
     _region_ratios(library.covered, slots, np.asarray(pose_indices, dtype=np.int64),
-                   np.asarray(region_indices, dtype=np.int64), region_weights, out)
+                   np.asarray(region_indices, dtype=np.int64), region_weights,
+                   int(min_cameras), out)
     return out
 
 
@@ -290,10 +307,26 @@ def _popcount(x):
     return (x * np.uint64(0x0101010101010101)) >> np.uint64(56)
 
 
+@numba.njit(cache=True, inline="always")
+def _set_volume(words, full, offsets, bits, delta):
+    """The volume of a bit set (VoxelWeights' layout of the voxel volumes)."""
+    count = 0
+    correction = 0.0
+    for w in range(words.size):
+        word = words[w]
+        if word == 0:
+            continue
+        count += np.int64(_popcount(word))
+        for j in range(offsets[w], offsets[w + 1]):
+            if (word >> np.uint64(bits[j])) & np.uint64(1):
+                correction += delta[j]
+    return count * full + correction
+
+
 @numba.njit(cache=True, boundscheck=False)
 def _union_volumes(sets, slots, poses, full, offsets, bits, delta, out):
     """Per pose k, the volume of the union over the cameras in ``slots`` of
-    sets[slot, poses[k]] (VoxelWeights' layout of the volumes)."""
+    sets[slot, poses[k]]."""
     m, words = slots.size, sets.shape[2]
     union = np.empty(words, dtype=np.uint64)
     for k in range(poses.size):
@@ -303,21 +336,33 @@ def _union_volumes(sets, slots, poses, full, offsets, bits, delta, out):
             row = sets[slots[c], p]
             for w in range(words):
                 union[w] |= row[w]
-        count = 0
-        correction = 0.0
-        for w in range(words):
-            word = union[w]
-            if word == 0:
-                continue
-            count += np.int64(_popcount(word))
-            for j in range(offsets[w], offsets[w + 1]):
-                if (word >> np.uint64(bits[j])) & np.uint64(1):
-                    correction += delta[j]
-        out[k] = count * full + correction
+        out[k] = _set_volume(union, full, offsets, bits, delta)
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _region_ratios(covered, slots, poses, indices, weights, out):
+def _depth_volumes(sets, slots, poses, full, offsets, bits, delta, out):
+    """out[k, j]: the volume of the voxels in at least j + 1 of the sets
+    sets[slot, poses[k]]. Bit-sliced: ``at_least[j]`` is the set of voxels in at
+    least j + 1 of the cameras taken so far; camera c's row adds itself to each
+    level j where the voxel was in j cameras before (levels updated top down)."""
+    m, words = slots.size, sets.shape[2]
+    at_least = np.empty((m, words), dtype=np.uint64)
+    for k in range(poses.size):
+        p = poses[k]
+        at_least[:] = 0
+        for c in range(m):
+            row = sets[slots[c], p]
+            for j in range(c, 0, -1):
+                for w in range(words):
+                    at_least[j, w] |= at_least[j - 1, w] & row[w]
+            for w in range(words):
+                at_least[0, w] |= row[w]
+        for j in range(m):
+            out[k, j] = _set_volume(at_least[j], full, offsets, bits, delta)
+
+
+@numba.njit(cache=True, boundscheck=False)
+def _region_ratios(covered, slots, poses, indices, weights, min_cameras, out):
     m = slots.size
     for k in range(poses.size):
         p = poses[k]
@@ -330,8 +375,11 @@ def _region_ratios(covered, slots, poses, indices, weights, out):
             total += weight
             i = indices[r]
             w, b = i >> 6, np.uint64(i & 63)
+            cameras = 0
             for c in range(m):
                 if (covered[slots[c], p, w] >> b) & np.uint64(1):
-                    seen += weight
-                    break
+                    cameras += 1
+                    if cameras >= min_cameras:
+                        seen += weight
+                        break
         out[k] = seen / total if total > 0.0 else 1.0

@@ -18,6 +18,7 @@ from drake_occl.camera_visibility import (
     VisibilityLibrary,
     VisibilityRenderer,
     VoxelWeights,
+    coverage_depth,
     layout_labels,
     layout_volumes,
     region_ratios,
@@ -31,10 +32,13 @@ from drake_occl.voxel_occupancy import VoxelOccupancy
 
 @dataclasses.dataclass
 class PoseResult:
-    """A pose's coverage; ``labels`` (grid.count,) uint8 when they were asked for."""
+    """A pose's coverage; ``depth`` (M,) float64 [m3]: the volume covered by at least
+    k = 1..M of the layout's cameras (entry k - 1); ``labels`` (grid.count,) uint8
+    when they were asked for."""
 
     pose: str
     stats: CoverageStats
+    depth: np.ndarray
     labels: np.ndarray | None = None
 
 
@@ -62,6 +66,13 @@ class ScenarioResult:
             out_of_sight_m3=float(np.mean([s.out_of_sight_m3 for s in stats])),
             workspace_m3=stats[0].workspace_m3,
             critical={k: float(np.mean([s.critical[k] for s in stats])) for k in stats[0].critical})
+
+    @property
+    def summary_depth(self) -> np.ndarray:
+        """(M,) float64 [m3]: coverage depth of the worst pose, or the poses' mean."""
+        if self.aggregate == "worst":
+            return self.worst_pose.depth
+        return np.mean([p.depth for p in self.poses], axis=0)
 
 
 @dataclasses.dataclass
@@ -104,10 +115,11 @@ class LayoutEvaluator:
             self.add_pose_set(entry.name, entry.aggregate, self.poses[entry.name])
         self._solids = VoxelOccupancy(self.grid, self.cell.plant,
                                       self.cell.scene_graph.model_inspector())
-        self._regions = [(name, indices, weights) for name, indices, weights, _
-                         in self.coverage.regions()]
+        self._regions = [(name, indices, weights, region.min_cameras)
+                         for (name, indices, weights, _), region
+                         in zip(self.coverage.regions(), scenario.critical_regions)]
         self._in_regions = np.zeros(self.grid.count, dtype=bool)
-        for _, indices, _ in self._regions:
+        for _, indices, _, _ in self._regions:
             self._in_regions[indices] = True
         self._free_weights = {}
         self.library = VisibilityLibrary(compute_many or self._compute_here, max_bytes)
@@ -153,23 +165,26 @@ class LayoutEvaluator:
         (VoxelOccupancy, as the PathGuard counts it)."""
         if pose_set.name not in self._free_weights:
             per_region = [np.empty((len(pose_set.poses), len(indices)))
-                          for _, indices, _ in self._regions]
+                          for _, indices, _, _ in self._regions]
             for k, pose in enumerate(pose_set.poses):
                 solid = self._solids.near(pose.q, 0.0, among=self._in_regions)
-                occupied = [solid[indices] for _, indices, _ in self._regions]
+                occupied = [solid[indices] for _, indices, _, _ in self._regions]
                 self.coverage.check_free_space(occupied, pose.name, self.scenario.source)
-                for (_, _, weights), filled, out in zip(self._regions, occupied, per_region):
+                for (_, _, weights, _), filled, out in zip(self._regions, occupied,
+                                                          per_region):
                     out[k] = np.where(filled, 0.0, weights)
             self._free_weights[pose_set.name] = per_region
         return self._free_weights[pose_set.name]
 
     def _pose_set_arrays(self, slots, pose_set):
         """(covered (K,) m3, in-sight m3, {region: (K,) covered ratios}) of a layout's
-        cameras (library slots) on a pose set."""
+        cameras (library slots) on a pose set; a region's ratio counts the voxels
+        covered by at least its ``min_cameras`` cameras."""
         indices = pose_set.indices
         covered, in_sight = layout_volumes(self.library, slots, self.weights, indices)
-        ratios = {name: region_ratios(self.library, slots, region_indices, weights, indices)
-                  for (name, region_indices, _), weights
+        ratios = {name: region_ratios(self.library, slots, region_indices, weights, indices,
+                                      min_cameras)
+                  for (name, region_indices, _, min_cameras), weights
                   in zip(self._regions, self._region_weights(pose_set))}
         return covered, in_sight, ratios
 
@@ -180,6 +195,7 @@ class LayoutEvaluator:
         results = []
         for pose_set in self.pose_sets(names):
             covered, in_sight, ratios = self._pose_set_arrays(slots, pose_set)
+            depth = coverage_depth(self.library, slots, self.weights, pose_set.indices)
             poses = []
             for k, pose in enumerate(pose_set.poses):
                 stats = CoverageStats(
@@ -188,7 +204,7 @@ class LayoutEvaluator:
                     critical={name: float(r[k]) for name, r in ratios.items()})
                 labels = (layout_labels(self.library, slots, pose_set.first + k, self.grid.count)
                           if keep_labels else None)
-                poses.append(PoseResult(pose.name, stats, labels))
+                poses.append(PoseResult(pose.name, stats, depth[k], labels))
             results.append(ScenarioResult(pose_set.name, pose_set.aggregate, poses))
         return results
 
@@ -200,15 +216,33 @@ class LayoutEvaluator:
         :meth:`evaluate_layout`'s summaries give.
         """
         slots = self.library.slots(layout.cameras)
-        total = self.grid.volume
         uncovered, critical = {}, {}
         for pose_set in self.pose_sets(names):
             covered, _, ratios = self._pose_set_arrays(slots, pose_set)
-            pct = 100.0 * (total - covered) / total
-            uncovered[pose_set.name] = float(pct.max() if pose_set.aggregate == "worst"
-                                             else pct.mean())
+            uncovered[pose_set.name] = self._aggregate_uncovered(covered, pose_set)
             critical[pose_set.name] = {name: float(r.min()) for name, r in ratios.items()}
         return uncovered, critical
+
+    def _aggregate_uncovered(self, covered, pose_set) -> float:
+        """The uncovered percent of a pose set from its poses' (K,) covered m3,
+        aggregated as the set says."""
+        pct = 100.0 * (self.grid.volume - covered) / self.grid.volume
+        return float(pct.max() if pose_set.aggregate == "worst" else pct.mean())
+
+    def drop_one_figures(self, layout, names=None) -> dict:
+        """One camera down (N-1): {camera name: {set: uncovered percent of the layout
+        without that camera}}. No render: the layout's cameras are in the library,
+        and each failure is a union of the others' sets."""
+        slots = self.library.slots(layout.cameras)
+        figures = {}
+        for c, camera in enumerate(layout.cameras):
+            others = np.delete(slots, c)
+            figures[camera.name] = {
+                pose_set.name: self._aggregate_uncovered(
+                    layout_volumes(self.library, others, self.weights, pose_set.indices)[0],
+                    pose_set)
+                for pose_set in self.pose_sets(names)}
+        return figures
 
     def reference_labels(self, X_WCs, q) -> np.ndarray:
         """(grid.count,) uint8 labels of Algorithm 1 over all cameras at once: every

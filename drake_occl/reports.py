@@ -8,8 +8,15 @@ def detection_json(grid, results) -> dict:
                       "volume_m3": grid.volume, "voxel_size": grid.size, "voxels": grid.count},
         "scenarios": [
             {"name": r.name, "aggregate": r.aggregate, **r.summary.as_dict(),
-             "poses": [{"pose": p.pose, **_pose_dict(p.stats)} for p in r.poses]}
+             "coverage_depth": depth_dict(r.summary_depth),
+             "poses": [{"pose": p.pose, **_pose_dict(p.stats),
+                        "coverage_depth": depth_dict(p.depth)} for p in r.poses]}
             for r in results]}
+
+
+def depth_dict(depth) -> dict:
+    """Coverage depth as JSON: {"1": m3 covered by at least 1 camera, ..., "M": ...}."""
+    return {str(k + 1): float(v) for k, v in enumerate(depth)}
 
 
 def _pose_dict(stats):
@@ -22,22 +29,24 @@ def detection_table(grid, results) -> str:
     """A plain-text table: one block per scenario, one row per pose."""
     lines = [f"work space {grid.min.tolist()} - {grid.max.tolist()}: {grid.volume:.3f} m3, "
              f"{grid.count} voxels of {grid.size:g} m"]
-    header = (f"{'pose':<22}{'covered m3':>11}{'occluded m3':>13}{'out of sight m3':>17}"
-              f"{'uncovered %':>13}  critical covered")
+    header = (f"{'pose':<22}{'covered m3':>11}{'by 2+ m3':>10}{'occluded m3':>13}"
+              f"{'out of sight m3':>17}{'uncovered %':>13}  critical covered")
     for r in results:
         s = r.summary
         lines += ["", f"scenario {r.name} ({r.aggregate} of {len(r.poses)} poses): "
                       f"uncovered {s.uncovered_m3:.3f} m3 = {s.uncovered_pct:.2f} %", header]
         for p in r.poses:
-            lines.append(_row(p.pose, p.stats))
-        lines.append(_row(f"= {r.aggregate}", s))
+            lines.append(_row(p.pose, p.stats, p.depth))
+        lines.append(_row(f"= {r.aggregate}", s, r.summary_depth))
     return "\n".join(lines)
 
 
-def _row(name, s):
+def _row(name, s, depth):
+    """A table row; ``depth`` (M,) coverage depth [m3] (column k = 2: 0 for one camera)."""
     critical = ", ".join(f"{k} {100 * v:.1f} %" for k, v in s.critical.items()) or "-"
-    return (f"{name:<22}{s.covered_m3:>11.3f}{s.occluded_m3:>13.3f}{s.out_of_sight_m3:>17.3f}"
-            f"{s.uncovered_pct:>13.2f}  {critical}")
+    by_two = depth[1] if len(depth) > 1 else 0.0
+    return (f"{name:<22}{s.covered_m3:>11.3f}{by_two:>10.3f}{s.occluded_m3:>13.3f}"
+            f"{s.out_of_sight_m3:>17.3f}{s.uncovered_pct:>13.2f}  {critical}")
 
 
 def table1_json(rows, random_spec) -> dict:

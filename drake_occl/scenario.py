@@ -51,13 +51,17 @@ class CriticalRegion:
 
     ``min_covered`` is the share of the region's free space (what no robot or
     fixture fills) that must be covered in every pose: 1 (fully covered, the
-    paper's G = 1) by default.
+    paper's G = 1) by default. ``min_cameras``: how many cameras must cover a voxel
+    for it to count as covered here (2: redundancy, a camera may fail); 1 by default.
+    It applies to the layout evaluation (detect, report, optimize), where each
+    camera's sets are known.
     """
 
     name: str = ""
     min: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     max: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     min_covered: float = 1.0
+    min_cameras: int = 1
 
 
 def _interval(lo, hi):
@@ -266,6 +270,7 @@ def _check(scenario, max_voxels):
         _check_box(src, field, region.min, region.max)
         validation.number(src, f"{field}.min_covered", region.min_covered, at_least=0,
                           at_most=1)
+        validation.integer(src, f"{field}.min_cameras", region.min_cameras, at_least=1)
         tol = 1e-9
         for axis in range(3):
             if region.min[axis] < ws.min[axis] - tol or region.max[axis] > ws.max[axis] + tol:

@@ -43,6 +43,10 @@ def test_detect_json_on_the_default_cell(manual_results):
             total = pose["covered_m3"] + pose["occluded_m3"] + pose["out_of_sight_m3"]
             assert total == pytest.approx(ws["volume_m3"], rel=1e-9)
             assert set(pose["critical"]) == {"shared_table"}
+            depth = list(pose["coverage_depth"].values())
+            assert list(pose["coverage_depth"]) == ["1", "2", "3", "4"]
+            assert depth[0] == pytest.approx(pose["covered_m3"], rel=1e-12)
+            assert all(a >= b for a, b in zip(depth, depth[1:]))
         worst = min(poses, key=lambda p: p["covered_m3"])
         assert scenario["covered_m3"] == worst["covered_m3"]
         assert scenario["uncovered_m3"] == pytest.approx(ws["volume_m3"] - worst["covered_m3"])

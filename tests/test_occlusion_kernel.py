@@ -14,10 +14,7 @@ from drake_occl.occlusion_kernel import (
     classify_voxels,
 )
 from drake_occl.voxel_grid import VoxelGrid
-from tests.box_geometry import shadow_bounds
-
-HALF_FOV_X, HALF_FOV_Y = np.radians(40), np.radians(29)
-Z_NEAR, Z_FAR = 0.1, 5.0
+from tests.box_geometry import HALF_FOV_X, frustum_halfspaces, pooled_spread, shadow_bounds
 
 
 def empty_cell(load_cell, directives="[]"):
@@ -32,19 +29,6 @@ def labels_of(scenario, X_WCs):
     evaluator = LayoutEvaluator(scenario)
     q = evaluator.poses["still"][0].q
     return evaluator.grid, evaluator.reference_labels(X_WCs, q)
-
-
-def frustum_halfspaces(X_WC):
-    """The frustum as rows [a, b] with a . p + b <= 0 in world coordinates."""
-    tx, ty = np.tan(HALF_FOV_X), np.tan(HALF_FOV_Y)
-    rows_C = [([1, 0, -tx], 0), ([-1, 0, -tx], 0), ([0, 1, -ty], 0), ([0, -1, -ty], 0),
-              ([0, 0, -1], Z_NEAR), ([0, 0, 1], -Z_FAR)]
-    R, o = X_WC.rotation().matrix(), X_WC.translation()
-    rows = []
-    for a_C, b in rows_C:
-        a = R @ np.array(a_C, float)
-        rows.append([*(a / np.linalg.norm(a)), (b - a @ o) / np.linalg.norm(a)])
-    return np.array(rows)
 
 
 def box_halfspaces(lo, hi):
@@ -97,14 +81,9 @@ def box_cell(load_cell, box_model):
 
 
 def box_shadow(grid, X_WC, scenario):
-    """shadow_bounds of the box for a camera of the scenario's model: rays within one
-    low-resolution plus one rendered pixel (min-pooling blocks plus rasterization)."""
-    from drake_occl.depth_camera import DepthCameraModel
-    model = DepthCameraModel.from_camera_config(scenario.camera, scenario.downsample)
-    sx, sy = model.width / model.rendered_width, model.height / model.rendered_height
-    spread = np.hypot(1 / model.fx + sx / model.fx, 1 / model.fy + sy / model.fy)
+    """shadow_bounds of the box for a camera of the scenario's model."""
     return shadow_bounds(grid, X_WC, BOX_CENTRE - BOX_SIZE / 2, BOX_CENTRE + BOX_SIZE / 2,
-                         spread)
+                         pooled_spread(scenario))
 
 
 def test_a_box_casts_the_shadow_that_ray_casting_predicts(load_cell, box_model):
