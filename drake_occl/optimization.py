@@ -13,13 +13,15 @@ per-camera visibilities (:mod:`drake_occl.camera_visibility`):
 4. refinement: a pattern search moves one camera of the best layouts at a time,
    anywhere, rendering only the moved camera (``optimizer.refine_cameras``).
 
-A run writes into its folder (every file atomically):
-- ``checkpoint.pkl`` after every generation: the pymoo algorithm (with its random
-  generator, without the visibility library) and the history so far, pickled
-  with dill as pymoo advises; ``resume=True`` continues from it and ends exactly
-  where an uninterrupted run ends;
+A run holds its folder locked (:mod:`drake_occl.run_folder`) and writes into it:
+- ``checkpoint.npz`` after every generation: the population, the random
+  generator's state, the counters, the NearestCandidate library and the history,
+  as data (loading it runs no code), with the run's identity (the scenario's and
+  its files' SHA-256, the settings); ``resume=True`` continues from it, refuses
+  another run's checkpoint, and ends exactly where an uninterrupted run ends;
 - ``history.csv``, ``pareto.json``, ``selected.yaml``, ``solutions/NNN.yaml``,
-  ``pareto.png`` and ``convergence.png`` when it is done.
+  ``pareto.png`` and ``convergence.png`` when it is done, all moved in together
+  (``pareto.json`` last); resuming a finished run changes nothing.
 
 :func:`run_minimum_cameras` runs one optimization per camera count, from one,
 until a count reaches a target, sharing one visibility library.
@@ -32,7 +34,6 @@ import json
 import time
 from pathlib import Path
 
-import dill
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.algorithms.soo.nonconvex.ga import GA
@@ -60,10 +61,16 @@ from drake_occl.placement import (
     layout_from_vector,
     vector_from_layout,
 )
+from drake_occl.run_folder import (
+    CHECKPOINT_FILE,
+    RunFolder,
+    RunLock,
+    restore_checkpoint,
+    run_identity,
+)
 from drake_occl.scenario import load_scenario
+from drake_occl.scenario_bundle import bundle_scenario
 from drake_occl.visibility_workers import VisibilityWorkers
-
-RUN_FILES = ("checkpoint.pkl", "pareto.json", "history.csv", "selected.yaml")
 
 
 @dataclasses.dataclass
@@ -110,7 +117,9 @@ class OptimizationSession:
 
     def __init__(self, scenario, scenario_path, voxel_size, workers=1, dask=None):
         self.evaluator = LayoutEvaluator(scenario)
-        self.workers = VisibilityWorkers(Path(scenario_path).resolve(), voxel_size,
+        # Workers load the scenario from a bundle of it and its files: a Dask worker
+        # elsewhere sees neither our working directory nor the scenario's folder.
+        self.workers = VisibilityWorkers(bundle_scenario(scenario_path), voxel_size,
                                          self.evaluator.positions(), workers, dask)
         self.evaluator.compute_with(self.workers.compute_many)
 
@@ -127,9 +136,22 @@ def run_optimization(settings, progress=print, session=None):
     scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size)
     config = _resolved_config(settings, scenario)
     manual = manual_layouts(scenario, config["cameras"])  # read before the long part
-    out = Path(settings.out)
-    checkpoint_path = out / "checkpoint.pkl"
-    state = _start_or_resume(settings, config, out, checkpoint_path)
+    # The generation budget may grow and the workers change: neither changes the run.
+    same_run = {k: v for k, v in config.items() if k not in ("generations", "workers")}
+    folder = RunFolder(settings.out, run_identity(settings.scenario, same_run,
+                                                  [path for path, _ in manual]))
+    with folder.lock:
+        checkpoint = folder.start(settings.resume)
+        if (checkpoint is not None and checkpoint.generations_done >= config["generations"]
+                and folder.finished()):
+            progress(f"{folder.path}: the run finished after {checkpoint.generations_done} "
+                     "generations; nothing to do")
+            return json.loads((folder.path / "pareto.json").read_text())
+        return _run(settings, progress, session, scenario, config, manual, folder, checkpoint)
+
+
+def _run(settings, progress, session, scenario, config, manual, folder, checkpoint):
+    """run_optimization's work in its locked folder, from ``checkpoint`` (None: new)."""
     own_session = session is None
     if own_session:
         session = OptimizationSession(scenario, settings.scenario, settings.voxel_size,
@@ -137,17 +159,18 @@ def run_optimization(settings, progress=print, session=None):
     try:
         problem = CameraPlacementProblem(session.evaluator, config["cameras"],
                                          [settings.single] if settings.single else None)
-        if state is None:
+        termination = get_termination("n_gen", config["generations"])
+        if checkpoint is None:
             seeds, candidates = _seed_layouts(problem, config, manual, progress)
             algorithm = make_algorithm(settings.single, config["population"], seeds,
                                        NearestCandidate(candidates))
-            algorithm.setup(problem, termination=get_termination("n_gen", config["generations"]),
-                            seed=config["seed"])
+            algorithm.setup(problem, termination=termination, seed=config["seed"])
             history = []
         else:
-            algorithm, history = state["algorithm"], state["history"]
-            algorithm.problem = problem
-        algorithm.termination = get_termination("n_gen", config["generations"])
+            algorithm = make_algorithm(settings.single, config["population"], (),
+                                       NearestCandidate(checkpoint.extra["library"]))
+            algorithm.setup(problem, termination=termination, seed=config["seed"])
+            history = restore_checkpoint(algorithm, checkpoint)
         library = session.evaluator.library
         started = time.monotonic()
         done_before = len(history)
@@ -156,12 +179,11 @@ def run_optimization(settings, progress=print, session=None):
             _densify(problem, algorithm, config, len(history) + 1, progress)
             history.append(_history_row(algorithm, problem, len(history) + 1,
                                         time.monotonic() - started, library))
-            write_atomic(checkpoint_path, dill.dumps(
-                {"config": config, "algorithm": algorithm, "history": history}))
+            folder.save(algorithm, history, extra={"library": algorithm.repair.cameras})
             progress(_progress_line(history, config["generations"], done_before,
                                     time.monotonic() - started, problem.objective_names))
         front = _refined_front(problem, algorithm, config, progress)
-        pareto = _write_results(out, front, problem, history, scenario, config, manual, library)
+        pareto = _write_results(folder, front, problem, history, config, manual, library)
     finally:
         if own_session:
             session.close()
@@ -297,31 +319,6 @@ def _given(value, default):
     return default if value is None else value
 
 
-def _start_or_resume(settings, config, out, checkpoint_path):
-    """The checkpoint state to resume from, or None for a fresh run."""
-    taken = [name for name in RUN_FILES if (out / name).exists()]
-    if not settings.resume:
-        if taken:
-            raise InputError(out, None, f"holds another run's files ({', '.join(taken)}); "
-                             "pass --resume to continue it or choose another folder")
-        out.mkdir(parents=True, exist_ok=True)
-        return None
-    if not checkpoint_path.exists():
-        raise InputError(checkpoint_path, None, "no checkpoint to resume from")
-    try:
-        state = dill.loads(checkpoint_path.read_bytes())
-    except Exception as error:  # a truncated or foreign file: whatever unpickling raises
-        raise InputError(checkpoint_path, None, f"is not a readable checkpoint "
-                         f"({type(error).__name__}); start a new run in another folder") from None
-    # The generation budget may grow and the workers change: neither changes the result.
-    saved = dict(state["config"], generations=config["generations"], workers=config["workers"])
-    if saved != config:
-        changed = sorted(k for k in config if saved.get(k) != config[k])
-        raise InputError(checkpoint_path, None, f"was made with other settings ({changed}); "
-                         "resume with the same ones")
-    return state
-
-
 def _history_row(algorithm, problem, generation, elapsed, library):
     # algorithm.opt: the feasible non-dominated solutions (the least infeasible if none).
     feasible = [ind for ind in algorithm.opt if ind.feas]
@@ -363,25 +360,22 @@ SELECTION_RULE = ("minimax: the feasible solution whose worst scenario leaves th
                   "uncovered percent, ties broken by the mean over the scenarios")
 
 
-def _write_results(out, front, problem, history, scenario, config, manual, library):
-    """Writes the solution files, pareto.json, history.csv and the pictures.
-    ``front``: [(x, F, G)] of the final solutions."""
-    solutions = []
-    (out / "solutions").mkdir(exist_ok=True)
-    for stale in (out / "solutions").glob("*.yaml"):  # from an earlier end of this run
-        stale.unlink()
+def _write_results(folder, front, problem, history, config, manual, library):
+    """Publishes the solution files, pareto.json, history.csv and the pictures into a
+    RunFolder. ``front``: [(x, F, G)] of the final solutions."""
+    solutions, files = [], {}
     for i, (x, _, G) in enumerate(front):
         layout = layout_from_vector(problem.placement, x)
         uncovered, critical = problem.layout_figures(layout)  # every scenario
         solutions.append({"layout": dataclasses.asdict(layout), "uncovered_pct": uncovered,
                           "critical": critical, "feasible": bool(np.all(G <= 0)),
                           "file": f"solutions/{i:03d}.yaml"})
-        write_atomic(out / "solutions" / f"{i:03d}.yaml", layout_to_yaml(layout))
+        files[f"solutions/{i:03d}.yaml"] = layout_to_yaml(layout)
     feasible = [i for i, s in enumerate(solutions) if s["feasible"]]
     candidates = feasible or list(range(len(solutions)))
     F = [[solutions[i]["uncovered_pct"][n] for n in problem.objective_names] for i in candidates]
     selected = candidates[select_solution(F)]
-    write_atomic(out / "selected.yaml", (out / solutions[selected]["file"]).read_text())
+    files["selected.yaml"] = files[solutions[selected]["file"]]
     pareto = {
         "scenario": config["scenario"], "cameras": config["cameras"],
         "algorithm": "GA" if config["single"] else "NSGA-II",
@@ -394,11 +388,16 @@ def _write_results(out, front, problem, history, scenario, config, manual, libra
         "baselines": _baselines(manual, problem),
         "visibility_library": library.statistics(),
     }
-    write_atomic(out / "pareto.json", json.dumps(pareto, indent=1))
-    write_atomic(out / "history.csv", _history_csv(history))
+    files["history.csv"] = _history_csv(history)
     from drake_occl.optimization_plots import save_convergence_plot, save_pareto_plot
-    save_pareto_plot(out / "pareto.png", pareto)
-    save_convergence_plot(out / "convergence.png", history, problem.objective_names)
+    for name, save in (("pareto.png", lambda f: save_pareto_plot(f, pareto)),
+                       ("convergence.png", lambda f: save_convergence_plot(
+                           f, history, problem.objective_names))):
+        picture = io.BytesIO()
+        save(picture)
+        files[name] = picture.getvalue()
+    files["pareto.json"] = json.dumps(pareto, indent=1)
+    folder.publish(files)
     return pareto
 
 
@@ -442,15 +441,15 @@ def run_minimum_cameras(settings, target_pct, max_cameras, progress=print):
     if max_cameras < 1:
         raise InputError("--max-cameras", None, f"must be at least 1, got {max_cameras}")
     out = Path(settings.out)
-    out.mkdir(parents=True, exist_ok=True)
     scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size)
+    lock = RunLock(out).acquire()
     session = OptimizationSession(scenario, settings.scenario, settings.voxel_size,
                                   settings.workers, settings.dask)
     counts, found = [], None
     try:
         for cameras in range(1, max_cameras + 1):
             folder = out / f"cameras_{cameras}"
-            resume = settings.resume and (folder / "checkpoint.pkl").exists()
+            resume = settings.resume and (folder / CHECKPOINT_FILE).exists()
             progress(f"{cameras} camera{'s' * (cameras > 1)}: optimizing into {folder}")
             pareto = run_optimization(
                 dataclasses.replace(settings, cameras=cameras, out=str(folder), resume=resume),
@@ -466,6 +465,7 @@ def run_minimum_cameras(settings, target_pct, max_cameras, progress=print):
                 break
     finally:
         session.close()
+        lock.release()
     summary = {"target_uncovered_pct": target_pct, "max_cameras": max_cameras,
                "cameras_needed": found[0] if found else None, "counts": counts}
     if found:

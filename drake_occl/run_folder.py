@@ -61,7 +61,8 @@ class RunLock:
     """An exclusive lock on a run folder (a context manager).
 
     ``acquire`` creates the folder if needed and raises InputError naming the
-    holder when another process holds the lock; ``release`` removes the lock
+    holder when another process holds the lock (this process may take it again:
+    a run inside a command that holds it); ``release`` removes the lock
     file, and the folder if it made it and nothing else was written there, so
     that a run leaves no trace of its lock.
     """
@@ -73,6 +74,11 @@ class RunLock:
         self._made_folder = False
 
     def acquire(self):
+        key = str(self.folder.resolve())
+        if key in _HELD:  # this process holds it already (a run inside a locked command)
+            _HELD[key][1] += 1
+            self._fd = _HELD[key][0]
+            return self
         self._made_folder = not self.folder.exists()
         self.folder.mkdir(parents=True, exist_ok=True)
         while True:
@@ -100,10 +106,17 @@ class RunLock:
             "started": datetime.datetime.now(datetime.timezone.utc).strftime(
                 "%Y-%m-%d %H:%M:%S UTC")}).encode())
         self._fd = fd
+        _HELD[key] = [fd, 1]
         return self
 
     def release(self):
-        if self._fd is not None:
+        key = str(self.folder.resolve())
+        if self._fd is not None and key in _HELD:
+            _HELD[key][1] -= 1
+            if _HELD[key][1] > 0:
+                self._fd = None
+                return
+            del _HELD[key]
             self.path.unlink(missing_ok=True)
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)
@@ -116,6 +129,10 @@ class RunLock:
 
     def __exit__(self, *exc):
         self.release()
+
+
+# The folders this process holds locks on: resolved path -> [fd, holds].
+_HELD = {}
 
 
 def _describe_holder(text):
@@ -358,7 +375,7 @@ class RunFolder:
     """
 
     # The files that mark a folder as holding a run.
-    RUN_FILES = (CHECKPOINT_FILE, PARETO_FILE, FINISHED_FILE)
+    RUN_FILES = (CHECKPOINT_FILE, PARETO_FILE, FINISHED_FILE, "history.csv", "selected.yaml")
 
     def __init__(self, path, identity):
         self.path = Path(path)

@@ -2,8 +2,10 @@
 
 Rendering is what a new camera costs, and cameras are independent, so the
 optimizer hands each batch of unseen cameras to workers. A worker builds its own
-:class:`~drake_occl.camera_visibility.VisibilityRenderer` once, from the scenario
-file and the run's pose positions, and returns packed bit sets, so results are
+:class:`~drake_occl.camera_visibility.VisibilityRenderer` once, from a bundle of
+the scenario file and every file it references (scenario_bundle: a Dask worker
+may see neither our working directory nor the scenario's folder) and the run's
+pose positions, and returns packed bit sets, so results are
 identical to computing in the main process.
 """
 
@@ -15,17 +17,15 @@ import numpy as np
 
 from drake_occl.errors import InputError
 
-_RENDERERS = {}  # in a worker: (scenario, voxel size, positions digest) -> renderer
+_RENDERERS = {}  # in a worker: (bundle digest, voxel size, positions digest) -> renderer
 
 
 def _renderer(spec):
-    scenario_path, voxel_size, positions = spec
-    key = (scenario_path, voxel_size, hashlib.sha1(positions.tobytes()).hexdigest())
+    bundle, voxel_size, positions = spec
+    key = (bundle.digest, voxel_size, hashlib.sha1(positions.tobytes()).hexdigest())
     if key not in _RENDERERS:
         from drake_occl.camera_visibility import VisibilityRenderer
-        from drake_occl.scenario import load_scenario
-        scenario = load_scenario(filename=scenario_path, voxel_size=voxel_size)
-        _RENDERERS[key] = VisibilityRenderer(scenario, positions)
+        _RENDERERS[key] = VisibilityRenderer(bundle.load(voxel_size=voxel_size), positions)
     return _RENDERERS[key]
 
 
@@ -57,8 +57,9 @@ class VisibilityWorkers:
     worker and no Dask address, ``compute_many`` is None: compute in process.
     """
 
-    def __init__(self, scenario_path, voxel_size, positions, workers=1, dask_address=None):
-        self.spec = (str(scenario_path), voxel_size, np.ascontiguousarray(positions))
+    def __init__(self, bundle, voxel_size, positions, workers=1, dask_address=None):
+        """``bundle``: the ScenarioBundle of the run's scenario."""
+        self.spec = (bundle, voxel_size, np.ascontiguousarray(positions))
         self.pool = self.client = None
         self.workers = workers
         if dask_address:

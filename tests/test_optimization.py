@@ -34,7 +34,7 @@ def test_run_writes_its_files_and_the_figures_equal_detect(small_cell, tmp_path,
                                                            capsys):
     out = tmp_path / "serial"
     for name in ("pareto.json", "selected.yaml", "history.csv", "pareto.png", "convergence.png",
-                 "checkpoint.pkl"):
+                 "checkpoint.npz"):
         assert (out / name).stat().st_size > 0
     pareto = json.loads((out / "pareto.json").read_text())
     assert pareto["objectives"] == ["ready", "moving"]
@@ -78,13 +78,64 @@ def test_same_seed_same_front_and_interrupted_run_resumes_to_it(small_cell, tmp_
     assert front(resumed) == front(serial_run)
 
 
-def test_two_workers_and_a_dask_cluster_give_the_serial_front(small_cell, tmp_path, serial_run):
-    from dask.distributed import LocalCluster
+def test_two_workers_and_a_dask_cluster_give_the_serial_front(small_cell, tmp_path, serial_run,
+                                                              monkeypatch):
+    import os
+
+    from dask.distributed import Client, LocalCluster
     assert front(optimize(small_cell, tmp_path / "pool", workers=2)) == front(serial_run)
+    # The scenario by a relative path, and workers whose working directory is another
+    # one and which cannot open a file of the scenario's folder (an audit hook refuses
+    # it, as another machine would not have it): they load the bundle the run sends.
+    monkeypatch.chdir(small_cell.parent)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    hide = ("import sys\n"
+            f"def hook(event, args, folder={str(small_cell.parent)!r}):\n"
+            "    if event == 'open' and str(args[0]).startswith(folder):\n"
+            "        raise PermissionError('not on this worker')\n"
+            "sys.addaudithook(hook)\n")
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
-        dask_run = optimize(small_cell, tmp_path / "dask", dask=cluster.scheduler_address)
+        with Client(cluster) as client:
+            client.run(os.chdir, str(elsewhere))
+            client.run(exec, hide)
+            assert set(client.run(os.getcwd).values()) == {str(elsewhere)}
+            readable = client.run(_can_read, str(small_cell))
+            assert set(readable.values()) == {False}
+        dask_run = optimize(small_cell.name, tmp_path / "dask", dask=cluster.scheduler_address)
     assert front(dask_run) == front(serial_run)
+
+
+def _can_read(path):
+    try:
+        Path(path).read_text()
+        return True
+    except PermissionError:
+        return False
+
+
+def snapshot(folder):
+    return {p: p.read_bytes() for p in sorted(Path(folder).rglob("*")) if p.is_file()}
+
+
+def test_resuming_a_finished_run_changes_nothing_and_an_edited_scenario_is_refused(
+        small_cell, tmp_path, serial_run, capsys):
+    out = tmp_path / "serial"
+    before = snapshot(out)
+    assert main(["optimize", str(small_cell), "--out", str(out), "--resume"]) == 0
+    assert "the run finished after 3 generations; nothing to do" in capsys.readouterr().err
+    assert snapshot(out) == before
+    # Killed while it wrote its results: resuming writes them, runs no generation 4 of 3.
+    (out / "pareto.json").unlink()
+    lines = []
+    resumed = run_optimization(OptimizationSettings(str(small_cell), str(out), resume=True),
+                               progress=lines.append)
+    assert front(resumed) == front(serial_run)
+    assert not [line for line in lines if line.startswith("generation")]
+    small_cell.write_text(small_cell.read_text() + "# edited\n")
+    assert main(["optimize", str(small_cell), "--out", str(out), "--resume"]) == 2
+    assert "belongs to another run (cell.yaml changed)" in capsys.readouterr().err
 
 
 def test_beats_a_deliberately_bad_layout(small_cell, tmp_path, serial_run, capsys):
@@ -169,7 +220,7 @@ def test_bad_input_exits_2(write_cell, optimization_cell_yaml, tmp_path, capsys,
 
 def test_a_corrupt_checkpoint_is_refused(small_cell, tmp_path, capsys):
     (tmp_path / "cut").mkdir()
-    (tmp_path / "cut" / "checkpoint.pkl").write_bytes(b"not a pickle")
+    (tmp_path / "cut" / "checkpoint.npz").write_bytes(b"not a checkpoint")
     assert main(["optimize", str(small_cell), "--out", str(tmp_path / "cut"), "--resume"]) == 2
     assert "is not a readable checkpoint" in capsys.readouterr().err
 
@@ -179,7 +230,7 @@ def test_a_folder_with_another_run_is_refused(small_cell, tmp_path, serial_run, 
     assert "holds another run's files" in capsys.readouterr().err
     assert main(["optimize", str(small_cell), "--out", str(tmp_path / "serial"),
                  "--seed", "8", "--resume"]) == 2
-    assert "other settings (['seed'])" in capsys.readouterr().err
+    assert "belongs to another run (seed 7 -> 8)" in capsys.readouterr().err
 
 
 def test_more_than_three_objectives_warn(write_cell, optimization_cell_yaml):

@@ -238,3 +238,11 @@ def test_a_run_folder_starts_resumes_and_finishes(tmp_path, write_cell, cell_yam
     before = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}
     assert folder.finished() is not None and other.finished() is None
     assert {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()} == before
+
+
+def test_this_process_may_take_its_own_lock_again(tmp_path):
+    with RunLock(tmp_path) as outer:
+        with RunLock(tmp_path):
+            pass
+        assert outer.path.exists()  # still held by the outer lock
+    assert not (tmp_path / LOCK_FILE).exists()

@@ -26,6 +26,7 @@ from drake_occl.coverage_map import save_coverage_maps
 from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import load_layout
 from drake_occl.optimization import OptimizationSession, OptimizationSettings, run_optimization
+from drake_occl.run_folder import CHECKPOINT_FILE
 from drake_occl.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,7 +50,7 @@ def optimized_layout(out, method, cameras, settings, session):
     if (folder / "pareto.json").exists():
         print(f"{folder.name}: reusing the finished run", file=sys.stderr)
         return folder / "selected.yaml"
-    resume = (folder / "checkpoint.pkl").exists()
+    resume = (folder / CHECKPOINT_FILE).exists()
     run_optimization(OptimizationSettings(
         str(SCENARIO), str(folder), cameras=cameras, resume=resume,
         single="ready" if method == "single" else None, **settings),
