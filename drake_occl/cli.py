@@ -55,7 +55,7 @@ def _whole(check=validation.integer, **bounds):
     return _option(int, "a whole number", check, **bounds)
 
 
-def _command(commands, name, run, help, layout=True, max_voxels=True):
+def _command(commands, name, run, help, layout=True):
     """A subcommand taking a scenario file, --voxel-size, --max-voxels and
     (optionally) one --layout."""
     command = commands.add_parser(name, help=help)
@@ -64,10 +64,9 @@ def _command(commands, name, run, help, layout=True, max_voxels=True):
         command.add_argument("--layout", required=True, help="layout file (YAML)")
     command.add_argument("--voxel-size", type=_number("m", above=0),
                          help="voxel edge [m], overrides the scenario's workspace.voxel_size")
-    if max_voxels:
-        command.add_argument("--max-voxels", type=_whole(at_least=1), default=DEFAULT_MAX_VOXELS,
-                             help="refuse work spaces of more voxels (default "
-                             f"{DEFAULT_MAX_VOXELS:,}, about 1.5 GB)")
+    command.add_argument("--max-voxels", type=_whole(at_least=1), default=DEFAULT_MAX_VOXELS,
+                         help="refuse work spaces of more voxels (default "
+                         f"{DEFAULT_MAX_VOXELS:,}, about 1.5 GB)")
     _package_option(command)
     command.set_defaults(run=run)
     return command
@@ -92,7 +91,7 @@ def _parser():
 
     optimize = _command(commands, "optimize", _optimize,
                         "search camera layouts with NSGA-II over the scenarios (Section IV)",
-                        layout=False, max_voxels=False)
+                        layout=False)
     optimize.add_argument("--out", required=True, help="folder for the results")
     optimize.add_argument("--cameras", type=int, help="number of cameras (placement.count)")
     optimize.add_argument("--generations", type=int, help="(optimizer.generations)")
@@ -259,7 +258,8 @@ def _optimize(args):
     settings = OptimizationSettings(
         scenario=args.scenario, out=args.out, cameras=args.cameras,
         generations=args.generations, population=args.population, seed=args.seed,
-        voxel_size=args.voxel_size, workers=args.workers, dask=args.dask, resume=args.resume,
+        voxel_size=args.voxel_size, max_voxels=args.max_voxels, workers=args.workers,
+        dask=args.dask, resume=args.resume,
         single=args.single, warm_start=args.warm_start, candidates=args.candidates,
         densify_cameras=args.densify_cameras, refine_cameras=args.refine_cameras)
     progress = lambda line: print(line, file=sys.stderr)  # noqa: E731
@@ -503,8 +503,7 @@ def _message(error, args):
     else:
         text = str(error)
     if isinstance(error, VoxelBudgetError):
-        text += ("; use larger voxels" if getattr(args, "max_voxels", None) is None else
-                 "; use larger voxels, or allow more with --max-voxels")
+        text += "; use larger voxels, or allow more with --max-voxels"
     return text
 
 

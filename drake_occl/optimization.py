@@ -71,6 +71,7 @@ from drake_occl.run_folder import (
 from drake_occl.scenario import load_scenario
 from drake_occl.scenario_bundle import bundle_scenario
 from drake_occl.visibility_workers import VisibilityWorkers
+from drake_occl.voxel_grid import DEFAULT_MAX_VOXELS
 
 
 @dataclasses.dataclass
@@ -84,6 +85,7 @@ class OptimizationSettings:
     population: int | None = None
     seed: int | None = None
     voxel_size: float | None = None
+    max_voxels: int = DEFAULT_MAX_VOXELS
     workers: int = 1
     dask: str | None = None
     resume: bool = False
@@ -133,7 +135,8 @@ def run_optimization(settings, progress=print, session=None):
     ``session``: an OptimizationSession to share (run_minimum_cameras); one is made
     and closed here when None.
     """
-    scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size)
+    scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size,
+                             max_voxels=settings.max_voxels)
     config = _resolved_config(settings, scenario)
     manual = manual_layouts(scenario, config["cameras"])  # read before the long part
     # The generation budget may grow and the workers change: neither changes the run.
@@ -441,7 +444,8 @@ def run_minimum_cameras(settings, target_pct, max_cameras, progress=print):
     if max_cameras < 1:
         raise InputError("--max-cameras", None, f"must be at least 1, got {max_cameras}")
     out = Path(settings.out)
-    scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size)
+    scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size,
+                             max_voxels=settings.max_voxels)
     lock = RunLock(out).acquire()
     session = OptimizationSession(scenario, settings.scenario, settings.voxel_size,
                                   settings.workers, settings.dask)

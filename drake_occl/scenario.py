@@ -185,7 +185,7 @@ def load_scenario(*, filename=None, data=None, defaults=None, voxel_size=None,
     replaces the lists it names and merges the rest key by key. Raises
     InputError on any problem, naming the file (or ``<scenario data>``), and a
     VoxelBudgetError when the work space would have more than ``max_voxels``
-    voxels.
+    voxels (None: no limit).
     """
     scenario = copy.deepcopy(defaults) if defaults is not None else Scenario()
     source = getattr(defaults, "source", DATA_SOURCE) if defaults is not None else DATA_SOURCE

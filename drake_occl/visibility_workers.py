@@ -25,7 +25,9 @@ def _renderer(spec):
     key = (bundle.digest, voxel_size, hashlib.sha1(positions.tobytes()).hexdigest())
     if key not in _RENDERERS:
         from drake_occl.camera_visibility import VisibilityRenderer
-        _RENDERERS[key] = VisibilityRenderer(bundle.load(voxel_size=voxel_size), positions)
+        # The main process checked the voxel budget (and any --max-voxels) already.
+        scenario = bundle.load(voxel_size=voxel_size, max_voxels=None)
+        _RENDERERS[key] = VisibilityRenderer(scenario, positions)
     return _RENDERERS[key]
 
 

@@ -28,14 +28,15 @@ def voxel_counts(box_min, box_max, size) -> tuple[int, int, int]:
 
 
 def check_voxel_budget(source, field, box_min, box_max, size, max_voxels=DEFAULT_MAX_VOXELS):
-    """Refuses a grid of more than ``max_voxels`` voxels before anything is allocated.
+    """Refuses a grid of more than ``max_voxels`` voxels (None: no limit) before
+    anything is allocated.
 
     Raises VoxelBudgetError naming ``source`` and ``field`` (the voxel size) with
     the voxel count and the memory it would need.
     """
     counts = voxel_counts(box_min, box_max, size)
     count = counts[0] * counts[1] * counts[2]
-    if count > max_voxels:
+    if max_voxels is not None and count > max_voxels:
         raise VoxelBudgetError(source, field, count, count * BYTES_PER_VOXEL, max_voxels,
                                f"{size:g} m voxels make {_count(count)} voxels "
                                f"({' x '.join(map(_count, counts))}), which need about "

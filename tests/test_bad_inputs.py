@@ -7,6 +7,7 @@ the message. The unedited files pass every command used here.
 """
 
 import re
+from pathlib import Path
 
 import pytest
 
@@ -255,3 +256,12 @@ def test_a_second_optimize_into_a_locked_folder_exits_2_naming_the_holder(files,
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert f"optimize: {out}: is in use by another run (process {holder.pid} on " in err
+
+
+def test_optimize_refuses_too_many_voxels_unless_allowed(files, capsys):
+    names = files(None)
+    out = names["tmp"] + "/run"
+    assert main(["optimize", names["scenario"], "--out", out, "--max-voxels", "5999"]) == 2
+    err = capsys.readouterr().err
+    assert "0.1 m voxels make 6,000 voxels" in err and "--max-voxels" in err
+    assert not (Path(out)).exists()  # refused before the folder was made
