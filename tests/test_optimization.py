@@ -120,22 +120,27 @@ def snapshot(folder):
 
 
 def test_resuming_a_finished_run_changes_nothing_and_an_edited_scenario_is_refused(
-        small_cell, tmp_path, serial_run, capsys):
-    out = tmp_path / "serial"
+        small_cell, tmp_path, capsys):
+    out = tmp_path / "quick"
+    quick = dict(generations=2, population=4, candidates=12, densify_cameras=0,
+                 refine_cameras=0)
+    finished = optimize(small_cell, out, **quick)
     before = snapshot(out)
-    assert main(["optimize", str(small_cell), "--out", str(out), "--resume"]) == 0
-    assert "the run finished after 3 generations; nothing to do" in capsys.readouterr().err
+    assert main(["optimize", str(small_cell), "--out", str(out), "--resume", "--generations",
+                 "2", "--population", "4", "--candidates", "12", "--densify-cameras", "0",
+                 "--refine-cameras", "0"]) == 0
+    assert "the run finished after 2 generations; nothing to do" in capsys.readouterr().err
     assert snapshot(out) == before
-    # Killed while it wrote its results: resuming writes them, runs no generation 4 of 3.
+    # Killed while it wrote its results: resuming writes them, runs no generation 3 of 2.
     (out / "pareto.json").unlink()
     lines = []
-    resumed = run_optimization(OptimizationSettings(str(small_cell), str(out), resume=True),
-                               progress=lines.append)
-    assert front(resumed) == front(serial_run)
+    resumed = run_optimization(OptimizationSettings(str(small_cell), str(out), resume=True,
+                                                    **quick), progress=lines.append)
+    assert front(resumed) == front(finished)
     assert not [line for line in lines if line.startswith("generation")]
     small_cell.write_text(small_cell.read_text() + "# edited\n")
     assert main(["optimize", str(small_cell), "--out", str(out), "--resume"]) == 2
-    assert "belongs to another run (cell.yaml changed)" in capsys.readouterr().err
+    assert "belongs to another run (cell.yaml changed" in capsys.readouterr().err
 
 
 def test_beats_a_deliberately_bad_layout(small_cell, tmp_path, serial_run, capsys):
