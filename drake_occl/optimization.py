@@ -138,7 +138,7 @@ def run_optimization(settings, progress=print, session=None):
     scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size,
                              max_voxels=settings.max_voxels)
     config = _resolved_config(settings, scenario)
-    manual = manual_layouts(scenario, config["cameras"])  # read before the long part
+    manual = manual_layouts(scenario, config["cameras"], progress)  # before the long part
     # The generation budget may grow and the workers change: neither changes the run.
     same_run = {k: v for k, v in config.items() if k not in ("generations", "workers")}
     folder = RunFolder(settings.out, run_identity(settings.scenario, same_run,
@@ -404,14 +404,17 @@ def _write_results(folder, front, problem, history, config, manual, library):
     return pareto
 
 
-def manual_layouts(scenario, num_cameras):
+def manual_layouts(scenario, num_cameras, progress=None):
     """(path, Layout) of the layout files next to the scenario (``layouts/*.yaml``) with
-    that many cameras; files there that are no layouts are passed over."""
+    that many cameras; files there that are no valid layouts are passed over, and
+    ``progress`` is told why."""
     found = []
     for path in sorted((Path(scenario.source).parent / "layouts").glob("*.yaml")):
         try:
             layout = load_layout(path)
-        except InputError:
+        except InputError as error:
+            if progress is not None:
+                progress(f"not a warm start, passed over: {error}")
             continue
         if len(layout.cameras) == num_cameras:
             found.append((path, layout))

@@ -124,7 +124,14 @@ def test_resuming_a_finished_run_changes_nothing_and_an_edited_scenario_is_refus
     out = tmp_path / "quick"
     quick = dict(generations=2, population=4, candidates=12, densify_cameras=0,
                  refine_cameras=0)
-    finished = optimize(small_cell, out, **quick)
+    (tmp_path / "layouts").mkdir()  # a warm start with a NaN is passed over, and said so
+    (tmp_path / "layouts" / "nan.yaml").write_text(
+        "cameras: [{name: a, position: [.nan, 0, 1.8], yaw_deg: 0, pitch_deg: 40}]\n")
+    lines = []
+    finished = run_optimization(OptimizationSettings(str(small_cell), str(out), **quick),
+                                progress=lines.append)
+    assert any(line.startswith("not a warm start, passed over: ") and "nan.yaml: cameras[0]."
+               "position[0]: must be a finite number" in line for line in lines), lines
     before = snapshot(out)
     assert main(["optimize", str(small_cell), "--out", str(out), "--resume", "--generations",
                  "2", "--population", "4", "--candidates", "12", "--densify-cameras", "0",
