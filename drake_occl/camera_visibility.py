@@ -84,11 +84,13 @@ class VisibilityRenderer:
         self._pixels = np.empty((self.grid.count, 1), dtype=np.int32)
         self._depths = np.empty((self.grid.count, 1), dtype=np.float32)
 
-    def depth(self, X_WC, q) -> np.ndarray:
-        """(height, width) float32 pooled depth of a camera at X_WC, robots at ``q``."""
+    def depth(self, X_WC, q, pooled=True) -> np.ndarray:
+        """(height, width) float32 pooled depth [m] of a camera at X_WC, robots at
+        ``q``; the rendered (rendered_height, rendered_width) image when not ``pooled``."""
         self.cell.set_camera_poses(self.context, [X_WC])
         self.cell.set_positions(self.context, q)
-        return self.cell.camera_model.pool(self.cell.render_depth(self.context, 0))
+        depth = self.cell.render_depth(self.context, 0)
+        return self.cell.camera_model.pool(depth) if pooled else depth.copy()
 
     def compute(self, camera) -> CameraVisibility:
         """Renders a layout camera on every pose and packs its sets."""

@@ -122,6 +122,9 @@ def _parser():
                           help="continue the run whose checkpoint is in --out")
     optimize.add_argument("--single", metavar="NAME",
                           help="optimize this one scenario alone with a single-objective GA")
+    optimize.add_argument("--objective", choices=["uncovered", "drop_one"], default="uncovered",
+                          help="per scenario, minimize the intact layout's uncovered percent "
+                          "(default) or the worst one with one camera down (drop_one)")
     optimize.add_argument("--no-warm-start", dest="warm_start", action="store_false",
                           help="do not start from the manual layouts in layouts/ next to the "
                           "scenario file")
@@ -135,6 +138,13 @@ def _parser():
                         help="valid random poses that belong to no scenario (default 25)")
     report.add_argument("--seed", type=_whole(validation.seed), default=2024,
                         help="seed of the random poses")
+    report.add_argument("--drop-one", action="store_true",
+                        help="also each layout without each of its cameras (one camera down)")
+    report.add_argument("--tolerance", metavar="POS_M,ANGLE_DEG",
+                        help="also each layout with every camera mounted off by up to POS_M "
+                        "along x, y, z and ANGLE_DEG about yaw, pitch, roll (uniform, --seed)")
+    report.add_argument("--samples", type=_whole(at_least=1), default=32,
+                        help="perturbed layouts drawn per layout with --tolerance (default 32)")
     output = report.add_mutually_exclusive_group()
     output.add_argument("--markdown", action="store_true", help="print a markdown table")
     output.add_argument("--json", action="store_true", help="print one JSON object")
@@ -178,6 +188,19 @@ def _parser():
                          help="save the scene as one static HTML page and exit")
     inspect.add_argument("--serve", action="store_true",
                          help="with --html, keep serving after saving")
+
+    commission = _command(commands, "commission", _commission,
+                          "a self-contained page for mounting the cameras: where each goes, "
+                          "what it sees, the coverage, one camera down and mounting errors")
+    commission.add_argument("--out", required=True, help="folder for index.html, report.json "
+                            "and scene.html")
+    commission.add_argument("--tolerance", metavar="POS_M,ANGLE_DEG", default="0.02,1",
+                            help="the mounting tolerance to assess (default 0.02,1: 2 cm, "
+                            "1 degree)")
+    commission.add_argument("--samples", type=_whole(at_least=1), default=16,
+                            help="perturbed layouts drawn for the tolerance (default 16)")
+    commission.add_argument("--seed", type=_whole(validation.seed), default=0,
+                            help="seed of the perturbations")
 
     robot = commands.add_parser(
         "import-robot", help="turn a vendor URDF into a Drake-ready package: meshes converted, "
@@ -226,10 +249,8 @@ def _detect(args):
     if args.map:
         if not results:
             raise InputError(scenario.source, "scenarios", "there is no scenario to map")
-        from drake_occl.coverage_map import save_coverage_maps
-        panels = [(f"{r.name}: {r.worst_pose.pose}, {r.worst_pose.stats.uncovered_pct:.2f} % "
-                   "uncovered", r.worst_pose.labels) for r in results]
-        save_coverage_maps(args.map, evaluator.grid, panels, layout.cameras,
+        from drake_occl.coverage_map import save_coverage_maps, worst_pose_panels
+        save_coverage_maps(args.map, evaluator.grid, worst_pose_panels(results), layout.cameras,
                            scenario.critical_regions)
     if args.json:
         print(json.dumps(detection_json(evaluator.grid, results)))
@@ -261,7 +282,8 @@ def _optimize(args):
         voxel_size=args.voxel_size, max_voxels=args.max_voxels, workers=args.workers,
         dask=args.dask, resume=args.resume,
         single=args.single, warm_start=args.warm_start, candidates=args.candidates,
-        densify_cameras=args.densify_cameras, refine_cameras=args.refine_cameras)
+        densify_cameras=args.densify_cameras, refine_cameras=args.refine_cameras,
+        objective=args.objective)
     progress = lambda line: print(line, file=sys.stderr)  # noqa: E731
     try:
         with RunLock(out):  # one run at a time in a folder
@@ -305,9 +327,12 @@ def _report_minimum(summary, out):
 def _report(args):
     from drake_occl.evaluation import LayoutEvaluator
     from drake_occl.layout import load_layout
+    from drake_occl.mounting_tolerance import MountingTolerance
     from drake_occl.reports import table1_json, table1_text
     from drake_occl.scenario import load_scenario
 
+    tolerance = (None if args.tolerance is None else
+                 MountingTolerance.parse(args.tolerance, args.samples, args.seed))
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
     layouts = [(path, load_layout(path)) for path in args.layout]
@@ -317,12 +342,36 @@ def _report(args):
             raise InputError("--random-poses", None,
                              "the cell has no robots to move: pass --random-poses 0")
         evaluator.add_unseen_random_poses(args.random_poses, args.seed)
-    rows = [(path, len(layout.cameras), evaluator.evaluate_layout(layout))
+    rows = [(path, len(layout.cameras), evaluator.evaluate_layout(layout),
+             evaluator.drop_one_figures(layout) if args.drop_one else None,
+             tolerance and tolerance.figures(evaluator, layout))
             for path, layout in layouts]
     if args.json:
         print(json.dumps(table1_json(rows, {"count": args.random_poses, "seed": args.seed})))
     else:
         print(table1_text(rows, markdown=args.markdown))
+    return 0
+
+
+def _commission(args):
+    from drake_occl.commissioning import write_commissioning
+    from drake_occl.layout import load_layout
+    from drake_occl.mounting_tolerance import MountingTolerance
+    from drake_occl.scenario import load_scenario
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", None, f"'{out}' is a file, not a folder")
+    tolerance = MountingTolerance.parse(args.tolerance, args.samples, args.seed)
+    layout = load_layout(args.layout)  # the small file first
+    scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
+                             max_voxels=args.max_voxels)
+    meshcat = _start_meshcat()
+    figures = write_commissioning(scenario, layout, out, tolerance, args.layout, meshcat)
+    unmet = [f"{r['region']} in {r['scenario']}" for r in figures["critical_regions"]
+             if not r["met"]]
+    print(f"wrote {out / 'index.html'}, {out / 'report.json'} and {out / 'scene.html'}"
+          + (f"; critical regions NOT met: {', '.join(unmet)}" if unmet else ""))
     return 0
 
 

@@ -54,8 +54,15 @@ def draw_coverage_map(ax, grid, labels, cameras=(), regions=(), title=""):
     ax.set_title(title, fontsize=9)
 
 
+def worst_pose_panels(results) -> list:
+    """(title, labels) of each scenario's worst pose (ScenarioResults with labels)."""
+    return [(f"{r.name}: {r.worst_pose.pose}, {r.worst_pose.stats.uncovered_pct:.2f} % "
+             "uncovered", r.worst_pose.labels) for r in results]
+
+
 def save_coverage_maps(path, grid, panels, cameras=(), regions=()):
-    """Writes a PNG with one map per (title, labels) panel."""
+    """Writes the maps, one per (title, labels) panel, to a picture file (its format
+    from the name) or to a binary file object (PNG)."""
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), squeeze=False)
     for ax, (title, labels) in zip(axes[0], panels):
         draw_coverage_map(ax, grid, labels, cameras, regions, title)

@@ -61,6 +61,7 @@ from drake_occl.placement import (
     layout_from_vector,
     vector_from_layout,
 )
+from drake_occl.reports import worst_failure
 from drake_occl.run_folder import (
     CHECKPOINT_FILE,
     RunFolder,
@@ -94,6 +95,7 @@ class OptimizationSettings:
     candidates: int | None = None
     densify_cameras: int | None = None
     refine_cameras: int | None = None
+    objective: str = "uncovered"
 
 
 def make_algorithm(single, population, seeds=(), library=None):
@@ -161,7 +163,8 @@ def _run(settings, progress, session, scenario, config, manual, folder, checkpoi
                                       config["workers"], settings.dask)
     try:
         problem = CameraPlacementProblem(session.evaluator, config["cameras"],
-                                         [settings.single] if settings.single else None)
+                                         [settings.single] if settings.single else None,
+                                         config["objective"])
         termination = get_termination("n_gen", config["generations"])
         if checkpoint is None:
             seeds, candidates = _seed_layouts(problem, config, manual, progress)
@@ -305,6 +308,7 @@ def _resolved_config(settings, scenario):
         "candidates": _given(settings.candidates, opt.candidates),
         "densify_cameras": _given(settings.densify_cameras, opt.densify_cameras),
         "refine_cameras": _given(settings.refine_cameras, opt.refine_cameras),
+        "objective": settings.objective,
     }
     for key, least in (("cameras", 1), ("population", 2), ("generations", 1),
                        ("candidates", 1), ("densify_cameras", 0), ("refine_cameras", 0)):
@@ -373,10 +377,13 @@ def _write_results(folder, front, problem, history, config, manual, library):
         solutions.append({"layout": dataclasses.asdict(layout), "uncovered_pct": uncovered,
                           "critical": critical, "feasible": bool(np.all(G <= 0)),
                           "file": f"solutions/{i:03d}.yaml"})
+        if problem.objective == "drop_one":
+            solutions[-1]["drop_one_worst"] = worst_failure(
+                problem.evaluator.drop_one_figures(layout))
         files[f"solutions/{i:03d}.yaml"] = layout_to_yaml(layout)
     feasible = [i for i, s in enumerate(solutions) if s["feasible"]]
     candidates = feasible or list(range(len(solutions)))
-    F = [[solutions[i]["uncovered_pct"][n] for n in problem.objective_names] for i in candidates]
+    F = [front[i][1] for i in candidates]  # the objectives: intact or one camera down
     selected = candidates[select_solution(F)]
     files["selected.yaml"] = files[solutions[selected]["file"]]
     pareto = {
@@ -386,7 +393,8 @@ def _write_results(folder, front, problem, history, config, manual, library):
         "seed": config["seed"], "voxel_size": config["voxel_size"],
         "candidates": config["candidates"], "densify_cameras": config["densify_cameras"],
         "refine_cameras": config["refine_cameras"],
-        "objectives": problem.objective_names, "regions": problem.region_names,
+        "objective": config["objective"], "objectives": problem.objective_names,
+        "regions": problem.region_names,
         "solutions": solutions, "selected": selected, "selection_rule": SELECTION_RULE,
         "baselines": _baselines(manual, problem),
         "visibility_library": library.statistics(),

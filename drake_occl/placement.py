@@ -7,7 +7,10 @@ through the one conversion (``camera_transform``) that ``detect`` uses too: the
 figures the optimizer reports are exactly those ``detect`` gives.
 
 Objectives: per scenario, the uncovered share of the work space in percent,
-aggregated over its poses by its ``aggregate`` rule. Constraints (pymoo's
+aggregated over its poses by its ``aggregate`` rule; with ``objective="drop_one"``,
+that share in the worst single camera failure (the layout without the one camera
+whose loss uncovers most), so that the search keeps the cell watched with a camera
+down. Constraints (pymoo's
 convention, positive = violated): per scenario and critical region, how far the
 region's covered ratio in the scenario's least covered pose for it falls short
 of the region's ``min_covered``.
@@ -29,6 +32,10 @@ from drake_occl.layout import CameraPose, Layout
 
 # Covered ratios are sums of float volumes: allow their rounding in G <= 0.
 COVERAGE_SLACK = 1e-9
+
+# What an objective measures per scenario: the intact layout's uncovered percent, or
+# the worst uncovered percent with one camera down.
+OBJECTIVES = ("uncovered", "drop_one")
 
 
 def placement_bounds(placement, num_cameras):
@@ -58,12 +65,18 @@ class CameraPlacementProblem(Problem):
 
     ``evaluator``: the process's LayoutEvaluator (it holds the camera library);
     ``objectives``: the names of the scenarios to optimize (all by default); a
-    single name gives the paper's single-scenario problem. The evaluator is not
+    single name gives the paper's single-scenario problem; ``objective``: one of
+    OBJECTIVES (the intact layout's uncovered percent, or one camera down's worst
+    case; the critical regions constrain the intact layout). The evaluator is not
     pickled with the problem (checkpoints): reattach it with :meth:`attach`.
     """
 
-    def __init__(self, evaluator, num_cameras, objectives=None, **kwargs):
+    def __init__(self, evaluator, num_cameras, objectives=None, objective="uncovered",
+                 **kwargs):
         scenario = evaluator.scenario
+        if objective not in OBJECTIVES:
+            raise InputError("--objective", None, f"expected one of {list(OBJECTIVES)}, got "
+                             f"'{objective}'")
         if num_cameras < 1:
             raise InputError("--cameras", None, f"needs at least one camera, got {num_cameras}")
         names = [s.name for s in scenario.scenarios]
@@ -82,6 +95,7 @@ class CameraPlacementProblem(Problem):
         self.num_cameras = num_cameras
         self.placement = scenario.placement
         self.objective_names = objectives
+        self.objective = objective
         self.region_names = [r.name for r in scenario.critical_regions]
         self.region_minimum = {r.name: r.min_covered for r in scenario.critical_regions}
         xl, xu = placement_bounds(scenario.placement, num_cameras)
@@ -106,6 +120,9 @@ class CameraPlacementProblem(Problem):
     def objectives_of(self, layout):
         """(F (n_obj,), G (n_ieq_constr,)) float64 of one layout."""
         uncovered, critical = self.layout_figures(layout, self.objective_names)
+        if self.objective == "drop_one":
+            failures = self.evaluator.drop_one_figures(layout, self.objective_names).values()
+            uncovered = {name: max(f[name] for f in failures) for name in self.objective_names}
         F = np.array([uncovered[name] for name in self.objective_names])
         G = np.array([self.region_minimum[region] - critical[name][region] - COVERAGE_SLACK
                       for name in self.objective_names for region in self.region_names])

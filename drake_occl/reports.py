@@ -49,28 +49,62 @@ def _row(name, s, depth):
             f"{s.out_of_sight_m3:>17.3f}{s.uncovered_pct:>13.2f}  {critical}")
 
 
+def worst_failure(drop_one) -> dict:
+    """Per set of poses, the worst single camera failure of ``drop_one`` ({camera:
+    {set: uncovered %}}, LayoutEvaluator.drop_one_figures): {set: {"camera": name,
+    "uncovered_pct": pct}}."""
+    names = next(iter(drop_one.values())).keys()
+    return {n: dict(zip(("camera", "uncovered_pct"),
+                        max(((c, f[n]) for c, f in drop_one.items()), key=lambda cf: cf[1])))
+            for n in names}
+
+
 def table1_json(rows, random_spec) -> dict:
-    """The ``report --json`` object. ``rows``: (layout file, camera count, results),
-    the results ending with the random unseen poses (aggregate ``mean``) when any
-    were asked for."""
-    return {
-        "random_poses": random_spec,
-        "layouts": [{
-            "file": str(file), "cameras": cameras,
-            "scenarios": {r.name: {"uncovered_m3": r.summary.uncovered_m3,
-                                   "uncovered_pct": r.summary.uncovered_pct}
-                          for r in results}}
-            for file, cameras, results in rows]}
+    """The ``report --json`` object. ``rows``: (layout file, camera count, results,
+    N-1 figures or None, mounting tolerance figures or None), the results ending with
+    the random unseen poses (aggregate ``mean``) when any were asked for."""
+    layouts = []
+    for file, cameras, results, drop_one, tolerance in rows:
+        entry = {"file": str(file), "cameras": cameras,
+                 "scenarios": {r.name: {"uncovered_m3": r.summary.uncovered_m3,
+                                        "uncovered_pct": r.summary.uncovered_pct}
+                               for r in results}}
+        if drop_one is not None:
+            entry["drop_one"] = drop_one
+            entry["drop_one_worst"] = worst_failure(drop_one)
+        if tolerance is not None:
+            entry["tolerance"] = tolerance
+        layouts.append(entry)
+    return {"random_poses": random_spec, "layouts": layouts}
 
 
 def table1_text(rows, markdown=False) -> str:
-    """Table I of the paper: uncovered m3 and % per scenario and on random poses."""
+    """Table I of the paper: uncovered m3 and % per scenario and on random poses, and
+    with N-1 figures the worst uncovered % with one camera down (over the scenarios),
+    with tolerance figures the median and worst uncovered % of the perturbed layouts
+    (over the scenarios)."""
     names = [r.name for r in rows[0][2]]
+    with_drop_one, with_tolerance = rows[0][3] is not None, rows[0][4] is not None
     header = ["layout", "cameras"] + [f"{n} {unit}" for n in names for unit in ("m3", "%")]
-    table = [header] + [
-        [str(file), str(cameras)] + [f"{value:.2f}" for r in results
-                                     for value in (r.summary.uncovered_m3, r.summary.uncovered_pct)]
-        for file, cameras, results in rows]
+    header += ["worst with one camera down"] * with_drop_one
+    if with_tolerance:
+        t = rows[0][4]
+        header.append(f"mounted off {t['position_m']:g} m, {t['angle_deg']:g} deg: "
+                      "median / worst %")
+    table = [header]
+    for file, cameras, results, drop_one, tolerance in rows:
+        row = [str(file), str(cameras)] + [
+            f"{value:.2f}" for r in results
+            for value in (r.summary.uncovered_m3, r.summary.uncovered_pct)]
+        if with_drop_one:
+            name, worst = max(worst_failure(drop_one).items(),
+                              key=lambda item: item[1]["uncovered_pct"])
+            row.append(f"{worst['uncovered_pct']:.2f} % ({name}, without {worst['camera']})")
+        if with_tolerance:
+            figures = tolerance["scenarios"].values()
+            row.append(f"{max(f['median_uncovered_pct'] for f in figures):.2f} / "
+                       f"{max(f['worst_uncovered_pct'] for f in figures):.2f}")
+        table.append(row)
     if markdown:
         lines = ["| " + " | ".join(row) + " |" for row in table]
         return "\n".join([lines[0], "|" + "---|" * len(header), *lines[1:]])

@@ -169,6 +169,28 @@ def test_single_scenario_ga(small_cell, tmp_path):
     assert set(pareto["solutions"][0]["uncovered_pct"]) == {"ready", "moving"}
 
 
+def test_drop_one_objective_optimizes_the_worst_camera_failure(small_cell, tmp_path, capsys):
+    pareto = optimize(small_cell, tmp_path / "n1", objective="drop_one")
+    assert pareto["objective"] == "drop_one"
+    names = pareto["objectives"]
+    feasible = [s for s in pareto["solutions"] if s["feasible"]]
+    assert feasible
+    for solution in pareto["solutions"]:
+        for name in names:  # losing a camera never uncovers less
+            worst = solution["drop_one_worst"][name]["uncovered_pct"]
+            assert worst >= solution["uncovered_pct"][name] - 1e-9
+    chosen = pareto["solutions"][pareto["selected"]]
+    worst = [max(s["drop_one_worst"][n]["uncovered_pct"] for n in names) for s in feasible]
+    assert max(chosen["drop_one_worst"][n]["uncovered_pct"] for n in names) == min(worst)
+    # report --drop-one on the selected layout gives the figures the run reported.
+    assert main(["report", str(small_cell), "--layout", str(tmp_path / "n1" / "selected.yaml"),
+                 "--random-poses", "0", "--drop-one", "--json"]) == 0
+    reported = json.loads(capsys.readouterr().out)["layouts"][0]["drop_one_worst"]
+    for name in names:
+        assert reported[name]["uncovered_pct"] == pytest.approx(
+            chosen["drop_one_worst"][name]["uncovered_pct"], abs=1e-9)
+
+
 def test_nsga2_generations_render_no_camera_beyond_the_library(small_cell, tmp_path):
     pareto = optimize(small_cell, tmp_path / "run", densify_cameras=0, refine_cameras=0)
     rows = (tmp_path / "run" / "history.csv").read_text().splitlines()

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from drake_occl.cli import main
@@ -86,3 +87,78 @@ def test_a_cell_without_robots_needs_no_random_poses(write_cell, tmp_path, capsy
     assert status == 2 and "pass --random-poses 0" in err
     status, out, _ = run(capsys, cell, "--layout", str(layout), "--random-poses", "0")
     assert status == 0 and "empty %" in out
+
+
+def test_drop_one_gives_each_layout_without_each_camera(files, tmp_path, capsys):
+    cell, layouts = files
+    status, out, _ = run(capsys, cell, *layouts, "--random-poses", "0", "--drop-one", "--json")
+    assert status == 0
+    good, one = json.loads(out)["layouts"]
+    assert set(good["drop_one"]) == {"a", "b"}
+    for camera, figures in good["drop_one"].items():
+        # The layout file without that camera, through detect: the same figures.
+        kept = [line for line in LAYOUTS["good"].splitlines()[1:] if f"name: {camera}," not in line]
+        rest = tmp_path / f"without_{camera}.yaml"
+        rest.write_text("cameras:\n" + "\n".join(kept) + "\n")
+        main(["detect", cell, "--layout", str(rest), "--json"])
+        for scenario in json.loads(capsys.readouterr().out)["scenarios"]:
+            assert figures[scenario["name"]] == pytest.approx(scenario["uncovered_pct"], abs=1e-9)
+            assert figures[scenario["name"]] > good["scenarios"][scenario["name"]]["uncovered_pct"]
+    for name, worst in good["drop_one_worst"].items():
+        assert worst["uncovered_pct"] == max(f[name] for f in good["drop_one"].values())
+        assert good["drop_one"][worst["camera"]][name] == worst["uncovered_pct"]
+    assert one["drop_one"] == {"a": {"ready": pytest.approx(100.0), "moving": pytest.approx(100.0)}}
+    status, out, _ = run(capsys, cell, *layouts, "--random-poses", "0", "--drop-one",
+                         "--markdown")
+    lines = out.strip().splitlines()
+    assert lines[0].endswith("| worst with one camera down |")
+    assert lines[3].endswith("| 100.00 % (ready, without a) |")
+
+
+def test_mounting_tolerance_perturbs_within_bounds_and_reports_the_draws(files, tmp_path,
+                                                                         capsys):
+    from drake_occl.layout import layout_to_yaml, load_layout
+    from drake_occl.mounting_tolerance import MountingTolerance
+    cell, layouts = files
+    good = load_layout(layouts[1])
+    tolerance = MountingTolerance(0.05, 3.0, samples=3, seed=4)
+    draws = tolerance.layouts(good)
+    assert [[c.position for c in d.cameras] for d in draws] == [
+        [c.position for c in d.cameras] for d in tolerance.layouts(good)]  # seeded
+    for draw in draws:
+        for moved, camera in zip(draw.cameras, good.cameras):
+            offset = np.subtract(moved.position, camera.position)
+            assert 0 < np.abs(offset).max() <= 0.05 and moved.name == camera.name
+            for angle in ("yaw_deg", "pitch_deg", "roll_deg"):
+                assert 0 < abs(getattr(moved, angle) - getattr(camera, angle)) <= 3.0
+    status, out, _ = run(capsys, cell, *layouts[:2], "--random-poses", "0", "--tolerance",
+                         "0.05,3", "--samples", "3", "--seed", "4", "--json")
+    assert status == 0
+    row = json.loads(out)["layouts"][0]
+    assert row["tolerance"]["samples"] == 3
+    # Each draw through detect: the report's median and worst are theirs.
+    detected = []
+    for k, draw in enumerate(draws):
+        path = tmp_path / f"draw{k}.yaml"
+        path.write_text(layout_to_yaml(draw))
+        main(["detect", cell, "--layout", str(path), "--json"])
+        detected.append({s["name"]: s for s in json.loads(capsys.readouterr().out)["scenarios"]})
+    for name, figures in row["tolerance"]["scenarios"].items():
+        pcts = [d[name]["uncovered_pct"] for d in detected]
+        assert figures["median_uncovered_pct"] == pytest.approx(np.median(pcts), abs=1e-9)
+        assert figures["worst_uncovered_pct"] == pytest.approx(max(pcts), abs=1e-9)
+        assert figures["critical_worst"]["corner"] == pytest.approx(min(
+            p["critical"]["corner"] for d in detected for p in d[name]["poses"]), abs=1e-12)
+    status, out, _ = run(capsys, cell, *layouts[:2], "--random-poses", "0", "--tolerance", "0,0",
+                         "--samples", "2", "--json")
+    row = json.loads(out)["layouts"][0]
+    for name, figures in row["tolerance"]["scenarios"].items():
+        assert figures["worst_uncovered_pct"] == figures["median_uncovered_pct"] \
+            == pytest.approx(row["scenarios"][name]["uncovered_pct"], abs=1e-9)
+    status, out, _ = run(capsys, cell, *layouts[:2], "--random-poses", "0", "--tolerance",
+                         "0.05,3", "--samples", "2", "--markdown")
+    assert status == 0 and "mounted off 0.05 m, 3 deg: median / worst %" in out
+    for bad, words in (("0.02", "expected POS_M,ANGLE_DEG"), ("-1,1", "must be a finite"),
+                       ("0.02,90", "at most 45 deg")):
+        status, _, err = run(capsys, cell, *layouts[:2], f"--tolerance={bad}")
+        assert status == 2 and words in err and "Traceback" not in err

@@ -1,0 +1,93 @@
+"""drake-occl commission: the page and report.json for mounting the cameras."""
+
+import base64
+import io
+import json
+import os
+import re
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from drake_occl.cli import main
+from drake_occl.commissioning import axis_target
+from drake_occl.layout import CameraPose
+from drake_occl.scenario import Workspace
+from tests.test_meshcat_view import CHROMIUM, LAYOUT, chromium, scene_tree
+
+WORKSPACE = Workspace(min=[0, 0, 0], max=[2.5, 2.0, 1.6], voxel_size=0.08)
+
+
+@pytest.mark.parametrize("camera, face, point", [
+    (CameraPose("down", [1.0, 1.2, 2.5], 0.0, 90.0), "floor", [1.0, 1.2, 0.0]),
+    (CameraPose("level", [-0.5, 1.0, 1.0], 0.0, 0.0), "wall x max", [2.5, 1.0, 1.0]),
+    # 45 degrees down from 1.5 m, facing -y from y = 2.5: the floor 1.5 m ahead.
+    (CameraPose("slant", [1.0, 2.5, 1.5], -90.0, 45.0), "floor", [1.0, 1.0, 0.0]),
+    # Facing +y from inside, tilted 20 degrees up: the wall y max, tan(20) * 1.5 higher.
+    (CameraPose("up", [1.0, 0.5, 0.5], 90.0, -20.0), "wall y max",
+     [1.0, 2.0, 0.5 + 1.5 * np.tan(np.radians(20))]),
+])
+def test_the_optical_axis_meets_the_floor_or_a_wall(camera, face, point):
+    target = axis_target(camera, WORKSPACE)
+    assert target["face"] == face
+    np.testing.assert_allclose(target["point"], point, atol=1e-9)
+
+
+def test_an_axis_that_looks_away_meets_nothing():
+    assert axis_target(CameraPose("away", [-0.5, 1.0, 1.0], 180.0, 0.0), WORKSPACE) is None
+
+
+def decoded_pictures(page):
+    return [imread(io.BytesIO(base64.b64decode(data)), format="png")
+            for data in re.findall(r'src="data:image/png;base64,([^"]+)"', page)]
+
+
+@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"),
+                    reason="needs Debian's chromium (apt-get install chromium), as .ci/run "
+                    "installs it")
+def test_commission_writes_a_self_contained_page_and_the_figures(write_cell, cell_yaml,
+                                                                 tmp_path, capsys):
+    scenario = write_cell(cell_yaml(scenarios="[{name: ready, poses: [ready, reach]}]"))
+    layout = tmp_path / "layout.yaml"
+    layout.write_text(LAYOUT)
+    out = tmp_path / "commissioning"
+    assert main(["commission", str(scenario), "--layout", str(layout), "--out", str(out),
+                 "--samples", "2"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    capsys.readouterr()
+    assert main(["detect", str(scenario), "--layout", str(layout), "--json"]) == 0
+    ready = json.loads(capsys.readouterr().out)["scenarios"][0]
+    mine = report["scenarios"]["ready"]
+    for field in ("uncovered_pct", "covered_m3", "coverage_depth", "critical"):
+        assert mine[field] == pytest.approx(ready[field], abs=1e-9), field
+    assert [c["name"] for c in report["cameras"]] == ["north_cam", "west_cam"]
+    assert set(report["drop_one"]) == {"north_cam", "west_cam"}
+    assert report["tolerance"]["position_m"] == 0.02 and report["tolerance"]["samples"] == 2
+    east = report["critical_regions"][0]
+    assert east["region"] == "east" and east["met"] == (east["lowest_ratio"] >= 1 - 1e-9)
+
+    page = (out / "index.html").read_text()
+    assert not re.search(r"(src|href)=\"(https?:)?//", page)  # nothing from the network
+    pictures = decoded_pictures(page)
+    assert len(pictures) == 2 + 1  # a depth image per camera, a map per scenario
+    for picture in pictures:
+        assert picture.std() > 0.02  # not a blank picture
+    dom = chromium(out.joinpath("index.html").as_uri(), tmp_path, "--dump-dom").stdout
+    for words in ("north_cam", "west_cam", "Critical regions", "one camera down", "east",
+                  'href="scene.html"'):
+        assert words in dom, words
+    assert {"cameras", "north_cam", "voxels", "critical_regions"} <= scene_tree(
+        out.joinpath("scene.html").as_uri(), tmp_path)
+
+
+def test_commission_refuses_bad_input(write_cell, cell_yaml, tmp_path, capsys):
+    scenario = write_cell(cell_yaml())
+    layout = tmp_path / "layout.yaml"
+    layout.write_text(LAYOUT)
+    (tmp_path / "file").write_text("")
+    for args, words in ((["--out", tmp_path / "file"], "is a file, not a folder"),
+                        (["--out", tmp_path / "o", "--tolerance", "1"], "POS_M,ANGLE_DEG")):
+        assert main(["commission", str(scenario), "--layout", str(layout), *map(str, args)]) == 2
+        err = capsys.readouterr().err
+        assert words in err and len(err.strip().splitlines()) == 1
