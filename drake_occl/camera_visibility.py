@@ -296,6 +296,15 @@ def layout_labels(library, slots, pose, num_voxels) -> np.ndarray:
     return labels
 
 
+def camera_counts(library, slots, pose, num_voxels) -> np.ndarray:
+    """(num_voxels,) uint8: how many of a layout's cameras cover each voxel in pose
+    index ``pose`` (what :func:`coverage_depth` counts, voxel by voxel)."""
+    counts = np.zeros(num_voxels, dtype=np.uint8)
+    for slot in slots:
+        counts += _unpack(library.covered[slot, pose], num_voxels)
+    return counts
+
+
 def _unpack(words, num_voxels) -> np.ndarray:
     """(num_voxels,) bool of a bit set."""
     return np.unpackbits(words.view(np.uint8), bitorder="little")[:num_voxels].astype(bool)

@@ -145,6 +145,9 @@ def _parser():
                         "along x, y, z and ANGLE_DEG about yaw, pitch, roll (uniform, --seed)")
     report.add_argument("--samples", type=_whole(at_least=1), default=32,
                         help="perturbed layouts drawn per layout with --tolerance (default 32)")
+    report.add_argument("--workers", type=_whole(at_least=1), default=1,
+                        help="render the cameras in this many processes (at most the "
+                        "machine's processors)")
     output = report.add_mutually_exclusive_group()
     output.add_argument("--markdown", action="store_true", help="print a markdown table")
     output.add_argument("--json", action="store_true", help="print one JSON object")
@@ -184,6 +187,9 @@ def _parser():
     inspect.add_argument("--pose", metavar="NAME",
                          help="one named pose or one scenario's poses (default: every scenario)")
     inspect.add_argument("--show-covered", action="store_true", help="draw covered voxels too")
+    inspect.add_argument("--by-cameras", action="store_true",
+                         help="colour voxels by how many cameras cover them (scenario poses; "
+                         "with --show-covered every count, else 0 and 1)")
     inspect.add_argument("--html", metavar="FILE",
                          help="save the scene as one static HTML page and exit")
     inspect.add_argument("--serve", action="store_true",
@@ -270,12 +276,7 @@ def _optimize(args):
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", None, f"'{out}' is a file, not a folder")
-    processors = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
-        os.cpu_count() or 1)
-    if args.workers > processors:
-        print(f"drake-occl optimize: --workers {args.workers} capped at {processors}, the "
-              "processors this machine has", file=sys.stderr)
-        args.workers = processors
+    _cap_workers(args)
     settings = OptimizationSettings(
         scenario=args.scenario, out=args.out, cameras=args.cameras,
         generations=args.generations, population=args.population, seed=args.seed,
@@ -306,6 +307,16 @@ def _optimize(args):
     return 0
 
 
+def _cap_workers(args):
+    """Caps ``args.workers`` at the machine's processors, and says so."""
+    processors = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+    if args.workers > processors:
+        print(f"drake-occl {args.command}: --workers {args.workers} capped at {processors}, "
+              "the processors this machine has", file=sys.stderr)
+        args.workers = processors
+
+
 def _report_minimum(summary, out):
     """Prints what run_minimum_cameras found; 1 when no count reached the target."""
     for count in summary["counts"]:
@@ -330,6 +341,7 @@ def _report(args):
     from drake_occl.mounting_tolerance import MountingTolerance
     from drake_occl.reports import table1_json, table1_text
     from drake_occl.scenario import load_scenario
+    from drake_occl.visibility_workers import VisibilityWorkers
 
     tolerance = (None if args.tolerance is None else
                  MountingTolerance.parse(args.tolerance, args.samples, args.seed))
@@ -342,10 +354,17 @@ def _report(args):
             raise InputError("--random-poses", None,
                              "the cell has no robots to move: pass --random-poses 0")
         evaluator.add_unseen_random_poses(args.random_poses, args.seed)
-    rows = [(path, len(layout.cameras), evaluator.evaluate_layout(layout),
-             evaluator.drop_one_figures(layout) if args.drop_one else None,
-             tolerance and tolerance.figures(evaluator, layout))
-            for path, layout in layouts]
+    _cap_workers(args)
+    workers = VisibilityWorkers(Path(args.scenario).resolve(), args.voxel_size,
+                                evaluator.positions(), args.workers)
+    evaluator.compute_with(workers.compute_many)
+    try:
+        rows = [(path, len(layout.cameras), evaluator.evaluate_layout(layout),
+                 evaluator.drop_one_figures(layout) if args.drop_one else None,
+                 tolerance and tolerance.figures(evaluator, layout))
+                for path, layout in layouts]
+    finally:
+        workers.close()
     if args.json:
         print(json.dumps(table1_json(rows, {"count": args.random_poses, "seed": args.seed})))
     else:
@@ -475,7 +494,7 @@ def _replay(args):
 def _inspect(args):
     from drake_occl.cell_diagram import build_cell_diagram
     from drake_occl.layout import load_layout
-    from drake_occl.meshcat_view import show_poses
+    from drake_occl.meshcat_view import camera_count_legend, show_poses
     from drake_occl.poses import LabeledPose, PoseResolver, scenario_poses
     from drake_occl.scenario import load_scenario
 
@@ -495,12 +514,29 @@ def _inspect(args):
     else:
         raise InputError("--pose", None, f"'{args.pose}' is neither a named pose "
                          f"{sorted(scenario.named_poses)} nor a scenario {sorted(poses)}")
+    counts = legend = None
+    if args.by_cameras:
+        if args.pose is not None and args.pose not in poses:
+            raise InputError("--by-cameras", None, f"counts cameras on scenario poses; "
+                             f"'{args.pose}' is no scenario {sorted(poses)}")
+        counts = _camera_counts(scenario, layout, [name for name, _ in pose_sets])
+        legend = camera_count_legend(len(layout.cameras))
     meshcat = _start_meshcat()
-    points = show_poses(meshcat, scenario, layout, pose_sets, args.show_covered)
+    points = show_poses(meshcat, scenario, layout, pose_sets, args.show_covered, counts)
     print(f"{sum(len(p) for _, p in pose_sets)} poses, {points} voxels drawn as point clouds",
           file=sys.stderr)
-    _finish_meshcat(meshcat, args.html, serve=args.serve or not args.html)
+    _finish_meshcat(meshcat, args.html, serve=args.serve or not args.html, extra_html=legend)
     return 0
+
+
+def _camera_counts(scenario, layout, names):
+    """Per pose of the named scenarios in order, (voxels,) uint8 camera counts."""
+    from drake_occl.camera_visibility import camera_counts
+    from drake_occl.evaluation import LayoutEvaluator
+    evaluator = LayoutEvaluator(scenario)
+    slots = evaluator.library.slots(layout.cameras)
+    return [camera_counts(evaluator.library, slots, index, evaluator.grid.count)
+            for pose_set in evaluator.pose_sets(names) for index in pose_set.indices]
 
 
 def _check_output(option, path):
@@ -528,11 +564,16 @@ def _start_meshcat():
     return meshcat
 
 
-def _finish_meshcat(meshcat, html, serve):
-    """Saves the static page (when asked) and serves until Ctrl-C (when asked)."""
+def _finish_meshcat(meshcat, html, serve, extra_html=None):
+    """Saves the static page (when asked, with ``extra_html`` at the end of its body)
+    and serves until Ctrl-C (when asked)."""
     from drake_occl.atomic_files import write_atomic
     if html:
-        write_atomic(html, meshcat.StaticHtml())
+        page = meshcat.StaticHtml()
+        if extra_html:
+            at = page.rfind("</body>")
+            page = page[:at] + extra_html + page[at:] if at >= 0 else page + extra_html
+        write_atomic(html, page)
         print(f"saved {html}", file=sys.stderr)
     if serve:
         print(f"serving {meshcat.web_url()} until Ctrl-C", file=sys.stderr)

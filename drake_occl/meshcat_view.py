@@ -8,6 +8,9 @@ outlines), ``/voxels/<frame>/occluded`` (magenta) and ``/voxels/<frame>/
 out_of_sight`` (grey) point clouds, ``/voxels/<frame>/covered`` (green, only when
 asked), and for a simulation ``/guard/<motion>`` (the swept volume: red when the
 guard warned, green when clear). One frame of voxels is visible at a time.
+Coloured by camera count (``inspect --by-cameras``), a frame holds
+``/voxels/<frame>/seen_by_<k>`` clouds instead: the voxels k cameras cover
+(CAMERA_COUNT_COLOURS), with a legend in the saved page.
 """
 
 import contextlib
@@ -22,6 +25,9 @@ from drake_occl.station import make_occlusion_cell
 
 COLOURS = {OCCLUDED: ("occluded", (1.0, 0.0, 1.0)), OUT_OF_SIGHT: ("out_of_sight", (0.5, 0.5, 0.5)),
            COVERED: ("covered", (0.1, 0.8, 0.2))}
+# Voxels covered by 0, 1, 2, 3 and more cameras: grey, red, orange, green, blue.
+CAMERA_COUNT_COLOURS = [(0.5, 0.5, 0.5), (0.9, 0.1, 0.1), (1.0, 0.6, 0.0), (0.1, 0.7, 0.2),
+                        (0.1, 0.4, 0.9)]
 # Seconds of animation per pose when stepping through poses.
 POSE_SECONDS = 1.0
 
@@ -99,6 +105,35 @@ def draw_voxels(meshcat, path, grid, labels, show_covered=False, mask=None):
     return total
 
 
+def count_colour(count):
+    """The RGB of voxels covered by ``count`` cameras (the last colour for more)."""
+    return CAMERA_COUNT_COLOURS[min(count, len(CAMERA_COUNT_COLOURS) - 1)]
+
+
+def draw_camera_counts(meshcat, path, grid, counts, num_cameras, show_covered=False):
+    """Point clouds ``path/seen_by_<k>`` of the voxels covered by k cameras, from
+    ``counts`` (grid.count,) uint8: k = 0 and 1 only (space without redundancy)
+    unless ``show_covered``. Returns the point count."""
+    total = 0
+    for k in range(num_cameras + 1 if show_covered else min(2, num_cameras + 1)):
+        indices = np.flatnonzero(counts == k)
+        total += draw_points(meshcat, f"{path}/seen_by_{k}", grid.centres_of(indices),
+                             count_colour(k), grid.size)
+    return total
+
+
+def camera_count_legend(num_cameras) -> str:
+    """An HTML legend of the camera-count colours, to place over the saved page."""
+    rows = "".join(
+        f'<div><span style="display:inline-block;width:12px;height:12px;margin-right:6px;'
+        f'background:rgb({",".join(str(int(255 * c)) for c in count_colour(k))})"></span>'
+        f"seen_by_{k}: {'no camera' if k == 0 else f'{k} camera' + 's' * (k > 1)}</div>"
+        for k in range(num_cameras + 1))
+    return ('<div id="camera-count-legend" style="position:fixed;left:10px;bottom:10px;'
+            'z-index:10;background:rgba(255,255,255,0.85);padding:6px 10px;font:13px '
+            f'sans-serif">Voxels covered by<br>{rows}</div>')
+
+
 def draw_points(meshcat, path, points, rgb, size):
     """A point cloud of (K, 3) points of one colour."""
     cloud = PointCloud(len(points), Fields(BaseField.kXYZs | BaseField.kRGBs))
@@ -115,10 +150,11 @@ def animate_frames(meshcat, paths, times):
             meshcat.SetProperty(path, "visible", j == k, time)
 
 
-def show_poses(meshcat, scenario, layout, pose_sets, show_covered=False):
+def show_poses(meshcat, scenario, layout, pose_sets, show_covered=False, counts=None):
     """The cell, cameras, regions and the voxels of each pose, one pose per second of
-    animation, as the station's detector labels them. ``pose_sets``: (scenario
-    name, LabeledPose list). Returns the point count."""
+    animation, as the station's detector labels them, or with ``counts`` (per pose
+    in order, (grid.count,) uint8 camera counts) by how many cameras cover them.
+    ``pose_sets``: (scenario name, LabeledPose list). Returns the point count."""
     station = make_occlusion_cell(scenario, layout, meshcat=meshcat)
     detector = station.GetSubsystemByName("occlusion_detector")
     context = station.CreateDefaultContext()
@@ -134,7 +170,11 @@ def show_poses(meshcat, scenario, layout, pose_sets, show_covered=False):
             station.ExecuteForcedEvents(context)  # a frame: classify, then publish
             labels = station.GetOutputPort("labels").Eval(context)
             path = f"/voxels/{k:03d}_{name}_{pose.name}"
-            points += draw_voxels(meshcat, path, detector.grid, labels, show_covered)
+            if counts is None:
+                points += draw_voxels(meshcat, path, detector.grid, labels, show_covered)
+            else:
+                points += draw_camera_counts(meshcat, path, detector.grid, counts[k],
+                                             len(layout.cameras), show_covered)
             paths.append(path)
             times.append(k * POSE_SECONDS)
         animate_frames(meshcat, paths, times)

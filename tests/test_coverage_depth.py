@@ -7,6 +7,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from drake_occl.camera_visibility import camera_counts
 from drake_occl.cli import main
 from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import CameraPose, Layout, camera_transform
@@ -91,6 +92,12 @@ def test_volume_seen_by_k_cameras_follows_frusta_and_shadows(evaluated):
         # The bounds are narrow enough for the check to mean something.
         assert high - low < 0.25 * pose.depth[k - 1], k
     assert volumes[surely >= 3].sum() > 0.1  # some space is seen by all three
+    # Voxel by voxel (inspect --by-cameras): the counts give the same volumes.
+    counts = camera_counts(evaluator.library, evaluator.library.slots(layout.cameras), 0,
+                           grid.count)
+    for k in (1, 2, 3):
+        assert volumes[counts >= k].sum() == pytest.approx(pose.depth[k - 1], rel=1e-12)
+    assert np.all(counts[surely == 3] == 3) and np.all(counts[maybe == 0] == 0)
 
 
 def test_min_cameras_counts_a_region_covered_by_that_many(evaluated):

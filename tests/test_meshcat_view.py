@@ -103,3 +103,17 @@ def test_inspect_serves_a_live_page(cell, tmp_path):
     finally:
         server.send_signal(signal.SIGINT)
         assert server.wait(timeout=30) == 0
+
+
+@pytest.mark.slow  # about 15 s: a station run and two browser loads
+def test_inspect_colours_voxels_by_camera_count_with_a_legend(cell, tmp_path):
+    scenario, layout = cell
+    page = tmp_path / "counts.html"
+    result = drake_occl("inspect", scenario, "--layout", layout, "--by-cameras",
+                        "--show-covered", "--html", page)
+    assert result.returncode == 0, result.stderr
+    names = scene_tree(page.as_uri(), tmp_path)
+    assert {"cameras", "voxels", "seen_by_0", "seen_by_1", "seen_by_2", "cell"} <= names
+    assert "occluded" not in names
+    dom = chromium(page.as_uri(), tmp_path, "--dump-dom").stdout
+    assert 'id="camera-count-legend"' in dom and "seen_by_2: 2 cameras" in dom

@@ -132,11 +132,12 @@ def test_mounting_tolerance_perturbs_within_bounds_and_reports_the_draws(files, 
             for angle in ("yaw_deg", "pitch_deg", "roll_deg"):
                 assert 0 < abs(getattr(moved, angle) - getattr(camera, angle)) <= 3.0
     status, out, _ = run(capsys, cell, *layouts[:2], "--random-poses", "0", "--tolerance",
-                         "0.05,3", "--samples", "3", "--seed", "4", "--json")
+                         "0.05,3", "--samples", "3", "--seed", "4", "--workers", "2", "--json")
     assert status == 0
     row = json.loads(out)["layouts"][0]
     assert row["tolerance"]["samples"] == 3
-    # Each draw through detect: the report's median and worst are theirs.
+    # Each draw through detect (rendered here, not in the report's workers): the
+    # report's median and worst are theirs.
     detected = []
     for k, draw in enumerate(draws):
         path = tmp_path / f"draw{k}.yaml"
