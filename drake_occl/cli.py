@@ -341,6 +341,7 @@ def _report(args):
     from drake_occl.mounting_tolerance import MountingTolerance
     from drake_occl.reports import table1_json, table1_text
     from drake_occl.scenario import load_scenario
+    from drake_occl.scenario_bundle import bundle_scenario
     from drake_occl.visibility_workers import VisibilityWorkers
 
     tolerance = (None if args.tolerance is None else
@@ -355,7 +356,7 @@ def _report(args):
                              "the cell has no robots to move: pass --random-poses 0")
         evaluator.add_unseen_random_poses(args.random_poses, args.seed)
     _cap_workers(args)
-    workers = VisibilityWorkers(Path(args.scenario).resolve(), args.voxel_size,
+    workers = VisibilityWorkers(bundle_scenario(args.scenario), args.voxel_size,
                                 evaluator.positions(), args.workers)
     evaluator.compute_with(workers.compute_many)
     try:

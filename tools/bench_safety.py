@@ -5,12 +5,13 @@ default), each run in a fresh process, median over ``--repeats``:
 - ``plain_s``: ``report --layout manual_6``, the reference;
 - ``drop_one_s``: the same with ``--drop-one`` (each of the six cameras left out:
   no render), and ``drop_one_extra_s``, its difference to the reference;
-- ``tolerance_s``: ``report --layout manual_4 --tolerance 0.02,1 --samples 32``
-  (128 perturbed cameras rendered) and ``plain_4_s`` its reference;
+- ``tolerance_s``: ``report --layout manual_4 --drop-one --tolerance 0.02,1
+  --samples 32 --workers W`` (128 perturbed cameras rendered in W processes) and
+  ``plain_4_s`` its reference (one process);
 and prints the manual_4 layout's figures: intact, N-1 worst, and median / worst
 uncovered percent with a 2 cm / 1 degree mounting error.
 
-    python tools/bench_safety.py [--repeats N] [--json]
+    python tools/bench_safety.py [--repeats N] [--workers W] [--json]
 """
 
 import argparse
@@ -43,6 +44,7 @@ def median_s(args, repeats):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     six, four = ["--layout", LAYOUTS / "manual_6.yaml"], ["--layout", LAYOUTS / "manual_4.yaml"]
@@ -50,12 +52,12 @@ def main():
     drop_one, _ = median_s([*six, "--drop-one"], args.repeats)
     plain_4, _ = median_s(four, 1)
     tolerance, figures = median_s([*four, "--drop-one", "--tolerance", "0.02,1",
-                                   "--samples", "32"], 1)
+                                   "--samples", "32", "--workers", args.workers], 1)
     layout = figures["layouts"][0]
     result = {
         "plain_s": round(plain, 2), "drop_one_s": round(drop_one, 2),
         "drop_one_extra_s": round(drop_one - plain, 2), "plain_4_s": round(plain_4, 2),
-        "tolerance_s": round(tolerance, 2),
+        "tolerance_s": round(tolerance, 2), "workers": args.workers,
         "manual_4": {name: {
             "uncovered_pct": round(layout["scenarios"][name]["uncovered_pct"], 2),
             "drop_one_worst_pct": round(layout["drop_one_worst"][name]["uncovered_pct"], 2),
@@ -70,7 +72,7 @@ def main():
     print(f"report manual_6: plain {plain:.2f} s, --drop-one {drop_one:.2f} s "
           f"(+{drop_one - plain:.2f} s), medians of {args.repeats}")
     print(f"report manual_4: plain {plain_4:.2f} s, --drop-one --tolerance 0.02,1 --samples 32 "
-          f"{tolerance:.2f} s ({tolerance / plain_4:.1f}x)")
+          f"--workers {args.workers} {tolerance:.2f} s ({tolerance / plain_4:.1f}x)")
     for name, f in result["manual_4"].items():
         print(f"manual_4 {name}: {f['uncovered_pct']:.2f} % uncovered; one camera down worst "
               f"{f['drop_one_worst_pct']:.2f} % (without {f['drop_one_worst_camera']}); "
