@@ -112,6 +112,9 @@ def _parser():
     optimize.add_argument("--refine-cameras", type=_whole(at_least=0),
                           help="new cameras the final refinement may render "
                           "(optimizer.refine_cameras; 0: no refinement)")
+    optimize.add_argument("--library-mb", type=_number("MB", above=0), default=2048,
+                          help="memory for rendered cameras; past it the least recently used "
+                          "are dropped and rendered again when needed (default 2048)")
     optimize.add_argument("--target-uncovered", type=_number("%", above=0, at_most=100),
                           metavar="PCT",
                           help="find the fewest cameras keeping every scenario at or below PCT "
@@ -284,7 +287,7 @@ def _optimize(args):
         dask=args.dask, resume=args.resume,
         single=args.single, warm_start=args.warm_start, candidates=args.candidates,
         densify_cameras=args.densify_cameras, refine_cameras=args.refine_cameras,
-        objective=args.objective)
+        objective=args.objective, library_mb=args.library_mb)
     progress = lambda line: print(line, file=sys.stderr)  # noqa: E731
     try:
         with RunLock(out):  # one run at a time in a folder

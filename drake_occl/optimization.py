@@ -44,6 +44,7 @@ from pymoo.termination import get_termination
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from drake_occl.atomic_files import write_atomic
+from drake_occl.camera_visibility import DEFAULT_LIBRARY_BYTES
 from drake_occl.errors import InputError
 from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import layout_to_yaml, load_layout
@@ -96,6 +97,7 @@ class OptimizationSettings:
     densify_cameras: int | None = None
     refine_cameras: int | None = None
     objective: str = "uncovered"
+    library_mb: float = DEFAULT_LIBRARY_BYTES / 2**20
 
 
 def make_algorithm(single, population, seeds=(), library=None):
@@ -119,8 +121,9 @@ class OptimizationSession:
     """What the runs of one process share: the evaluator with its visibility
     library, and the workers that render new cameras."""
 
-    def __init__(self, scenario, scenario_path, voxel_size, workers=1, dask=None):
-        self.evaluator = LayoutEvaluator(scenario)
+    def __init__(self, scenario, scenario_path, voxel_size, workers=1, dask=None,
+                 library_bytes=DEFAULT_LIBRARY_BYTES):
+        self.evaluator = LayoutEvaluator(scenario, max_bytes=library_bytes)
         # Workers load the scenario from a bundle of it and its files: a Dask worker
         # elsewhere sees neither our working directory nor the scenario's folder.
         self.workers = VisibilityWorkers(bundle_scenario(scenario_path), voxel_size,
@@ -160,7 +163,8 @@ def _run(settings, progress, session, scenario, config, manual, folder, checkpoi
     own_session = session is None
     if own_session:
         session = OptimizationSession(scenario, settings.scenario, settings.voxel_size,
-                                      config["workers"], settings.dask)
+                                      config["workers"], settings.dask,
+                                      int(settings.library_mb * 2**20))
     try:
         problem = CameraPlacementProblem(session.evaluator, config["cameras"],
                                          [settings.single] if settings.single else None,
@@ -459,7 +463,7 @@ def run_minimum_cameras(settings, target_pct, max_cameras, progress=print):
                              max_voxels=settings.max_voxels)
     lock = RunLock(out).acquire()
     session = OptimizationSession(scenario, settings.scenario, settings.voxel_size,
-                                  settings.workers, settings.dask)
+                                  settings.workers, settings.dask, int(settings.library_mb * 2**20))
     counts, found = [], None
     try:
         for cameras in range(1, max_cameras + 1):
