@@ -146,7 +146,7 @@ class VisibilityLibrary:
         self.covered = self.in_frustum = None
         self._slots = collections.OrderedDict()  # camera key -> slot, least recent first
         self._free = []
-        self.hits = self.misses = self.evictions = 0
+        self.misses = self.evictions = 0  # cameras computed, slots given up
 
     def __len__(self):
         return len(self._slots)
@@ -207,7 +207,6 @@ class VisibilityLibrary:
         """(M,) int64 slots of a layout's cameras, computing the missing ones."""
         keys = [camera_key(c) for c in cameras]
         self.ensure(cameras)
-        self.hits += sum(1 for key in keys if key in self._slots)
         for key in keys:
             self._slots.move_to_end(key)
         return np.array([self._slots[key] for key in keys], dtype=np.int64)

@@ -11,7 +11,6 @@ identical to computing in the main process.
 
 import hashlib
 import multiprocessing
-import os
 
 import numpy as np
 
@@ -42,14 +41,6 @@ def _pool_compute(camera):
 
 def _dask_compute(camera, spec):
     return _renderer(spec).compute(camera)
-
-
-def usable_cores() -> int:
-    """The CPU cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 class VisibilityWorkers:
