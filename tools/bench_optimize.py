@@ -9,12 +9,12 @@ scenarios:
   and packed into its bit sets (what a new camera costs now);
 - ``layout_eval_ms``: a 4-camera layout whose cameras are in the library (a
   union of bit sets and weighted counts);
-and their ratios; the labels of both paths are compared in the same run. With
-``--optimize`` it also times ``drake-occl optimize`` at population 40 x 100
-generations with 2 workers (about 10 minutes) and reports its selected layout
-against the paper's manual 4-camera layout.
+and their ratios; the labels of both paths are compared in the same run. Then it
+times ``drake-occl optimize`` at population 40 x 100 generations with 2 workers
+(several minutes; ``--quick`` leaves it out) and reports its selected layout against
+the paper's manual 4-camera layout.
 
-    python tools/bench_optimize.py [--repeats N] [--optimize] [--json]
+    python tools/bench_optimize.py [--repeats N] [--quick] [--json]
 """
 
 import argparse
@@ -82,8 +82,8 @@ def optimize_run(figures):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--optimize", action="store_true",
-                        help="also time optimize at 40 x 100 with 2 workers (~10 min)")
+    parser.add_argument("--quick", action="store_true",
+                        help="leave out the timed optimize run at 40 x 100 with 2 workers")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     scenario = load_scenario(filename=SCENARIO, voxel_size=0.05)
@@ -114,7 +114,7 @@ def main(argv=None):
     figures["cold_over_layout_eval"] = figures["cold_candidate_ms"] / figures["layout_eval_ms"]
     figures["cold_over_four_new_cameras"] = (figures["cold_candidate_ms"]
                                              / (4 * figures["camera_visibility_ms"]))
-    if args.optimize:
+    if not args.quick:
         optimize_run(figures)
     if args.json:
         print(json.dumps(figures))
@@ -127,7 +127,7 @@ def main(argv=None):
     print(f"layout from cached cameras:       {figures['layout_eval_ms']:8.3f} ms "
           f"(target <= 2 ms): {figures['cold_over_layout_eval']:.0f}x faster than cold")
     print(f"cold candidate / 4 new cameras:   {figures['cold_over_four_new_cameras']:8.2f}")
-    if args.optimize:
+    if not args.quick:
         print(f"optimize 40 x 100, 2 workers:     {figures['optimize_40x100_2_workers_s']:8.1f} s "
               f"(target <= 600 s), {figures['optimize_cameras_rendered']} cameras rendered")
         for name, pct in figures["optimize_selected_uncovered_pct"].items():
