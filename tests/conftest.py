@@ -22,30 +22,7 @@ from drake_occl.model_meshes import CACHE_ENV
 from drake_occl.occlusion_kernel import classify_voxels
 from drake_occl.scenario import load_scenario
 from drake_occl.voxel_grid import VoxelGrid
-
-D435 = """\
-camera:
-  width: 640
-  height: 480
-  focal: !FovDegrees {x: 80, y: 58}
-  z_near: 0.1
-  z_far: 5.0
-  renderer_class: !RenderEngineVtkParams {}
-"""
-DOWNSAMPLE = "downsample: [116, 87]\n"
-
-# Top-level key -> its YAML text.
-ONE_ARM_CELL = {
-    "directives": """
-  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
-  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.0, 1.0, 0]}}""",
-    "workspace": "{min: [0, 0, 0], max: [2.5, 2.0, 1.6], voxel_size: 0.08}",
-    "critical_regions": "[{name: east, min: [1.8, 0.6, 0.8], max: [2.5, 1.4, 1.6]}]",
-    "named_poses": """
-  ready: {arm: [3.1, 0, 0, 0, 1.57, 0]}
-  reach: {arm: [0.4, 0.6, 0.2, 0, 0.5, 0]}""",
-    "scenarios": "[{name: ready, poses: [ready]}]",
-}
+from tests.cells import BOX_SDF, D435, DOWNSAMPLE, ONE_ARM_CELL
 
 # The one-arm cell for placement: a bin, a small camera, two scenarios (one of
 # random poses) and a short optimizer run.
@@ -73,17 +50,6 @@ OPTIMIZATION_CELL = {
     "optimizer": "{population: 8, generations: 3, seed: 7, candidates: 12, refine_cameras: 8}",
 }
 
-BOX_SDF = """\
-<?xml version="1.0"?>
-<sdf version="1.9">
-  <model name="box">
-    <link name="base">
-      <visual name="v"><geometry><box><size>{sx} {sy} {sz}</size></box></geometry></visual>
-      <collision name="c"><geometry><box><size>{sx} {sy} {sz}</size></box></geometry></collision>
-    </link>
-  </model>
-</sdf>
-"""
 
 
 def _yaml_of(base, blocks):

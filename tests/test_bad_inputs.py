@@ -12,35 +12,7 @@ from pathlib import Path
 import pytest
 
 from drake_occl.cli import main
-from tests.conftest import D435, DOWNSAMPLE
-
-SCENARIO = """\
-directives:
-  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
-  - add_weld: {parent: world, child: arm::base}
-workspace: {min: [-1, -1, 0], max: [1, 1, 1.5], voxel_size: 0.1}
-critical_regions: [{name: r, min: [0.5, 0.5, 0], max: [1, 1, 0.5]}]
-placement: {count: 1, height: 2.0, roll_deg: 0, x: [-1, 1], y: [-1, 1]}
-named_poses: {ready: {arm: [0, 0, 0, 0, 1.57, 0]}}
-scenarios:
-  - name: s
-    poses: [ready]
-    random: {count: 1, moving: all, seed: 0}
-optimizer: {population: 4, generations: 1, seed: 0}
-""" + D435 + DOWNSAMPLE
-LAYOUT = "cameras:\n  - {name: c, position: [0, 0, 2], yaw_deg: 0, pitch_deg: 90, roll_deg: 0}\n"
-PLAN = """\
-duration: 3.0
-robots:
-  arm:
-    start: ready
-    motions:
-      - {name: m, start: 0.5, duration: 1.0, to: [0.5, 0, 0, 0, 1.57, 0]}
-intruders:
-  - name: worker
-    model: package://drake_occl_models/person.sdf
-    waypoints: [{time: 1.0, xy: [0.8, -0.8]}, {time: 2.0, xy: [0.8, 0.8]}]
-"""
+from tests.cells import LAYOUT, PLAN, SCENARIO
 
 DETECT = ["detect", "{scenario}", "--layout", "{layout}"]
 SIMULATE = ["simulate", "{scenario}", "--layout", "{layout}", "--plan", "{plan}"]

@@ -13,7 +13,7 @@ from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import CameraPose, Layout, camera_transform
 from drake_occl.scenario import load_scenario
 from tests.box_geometry import entry_shadow_bounds, frustum_halfspaces, pooled_spread
-from tests.conftest import BOX_SDF
+from tests.cells import BOX_SDF
 
 BOX_LO, BOX_HI = np.array([1.3, 0.75, 0.0]), np.array([1.7, 1.25, 0.9])
 # A region clear of the box, on voxel boundaries (0.1 m voxels).

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from drake_occl.cli import main
-from tests.test_bad_inputs import LAYOUT, PLAN, SCENARIO
+from tests.cells import LAYOUT, PLAN, SCENARIO
 
 # How many mutations `make test` runs; the slow test runs more, through whole commands.
 MUTATIONS = 300

@@ -16,12 +16,12 @@ from drake_occl.scenario import load_scenario
 
 DESCRIPTION = Path(__file__).parents[1] / "scenarios" / "mesh_arm_description"
 ARM_TOP = 0.2 + 0.25 + 0.5 + 0.4 + 0.08  # joint offsets and the wrist's length [m]
-ARM_CELL = """
-    package_xmls: [mesh_arm_description/package.xml]
+ARM_DIRECTIVES = """
     directives:
       - add_model: {name: arm, file: package://mesh_arm_description/urdf/mesh_arm.urdf}
       - add_weld: {parent: world, child: arm::base_link}
     """
+ARM_CELL = "\n    package_xmls: [mesh_arm_description/package.xml]" + ARM_DIRECTIVES
 
 
 @pytest.fixture
@@ -64,17 +64,14 @@ def test_a_changed_mesh_is_converted_again(load_cell, vendor_folder, capsys):
 
 def test_an_unknown_package_names_the_mesh_and_the_remedy(load_cell, vendor_folder):
     (vendor_folder / "package.xml").unlink()
-    text = ARM_CELL.replace("package_xmls: [mesh_arm_description/package.xml]",
-                            "package_xmls: []")
     with pytest.raises(InputError, match="directives\\[0\\].add_model.file"):
-        load_cell(text)
+        load_cell("\n    package_xmls: []" + ARM_DIRECTIVES)
 
 
 def test_package_option_and_ros_package_path(write_cell, vendor_folder, tmp_path, capsys,
                                              monkeypatch):
     (vendor_folder / "package.xml").unlink()
-    cell = write_cell(ARM_CELL.replace("package_xmls: [mesh_arm_description/package.xml]", "")
-                      + "scenarios: [{name: s, poses: [{}]}]\n")
+    cell = write_cell(ARM_DIRECTIVES + "scenarios: [{name: s, poses: [{}]}]\n")
     layout = tmp_path / "layout.yaml"
     layout.write_text("cameras: [{name: c, position: [2, 0, 1], yaw_deg: 180, pitch_deg: 0}]\n")
     assert main(["detect", str(cell), "--layout", str(layout)]) == 2

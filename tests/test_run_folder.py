@@ -30,7 +30,7 @@ from drake_occl.run_folder import (
     run_identity,
     save_checkpoint,
 )
-from tests.conftest import ONE_ARM_CELL
+from tests.cells import ONE_ARM_CELL
 
 HOLD_LOCK = """
 import sys, time

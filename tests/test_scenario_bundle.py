@@ -5,7 +5,7 @@ import pickle
 
 from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.scenario_bundle import bundle_scenario, scenario_files
-from tests.conftest import ONE_ARM_CELL
+from tests.cells import ONE_ARM_CELL
 
 # A 0.2 m cube: vertex k at ((k >> 2) & 1, (k >> 1) & 1, k & 1) * 0.2, one normal per face.
 CUBE_OBJ = "".join(f"v {x} {y} {z}\n" for x in (0, 0.2) for y in (0, 0.2) for z in (0, 0.2)) + \
