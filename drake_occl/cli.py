@@ -7,6 +7,7 @@ interrupted.
 """
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -210,6 +211,9 @@ def _parser():
                             help="perturbed layouts drawn for the tolerance (default 16)")
     commission.add_argument("--seed", type=_whole(validation.seed), default=0,
                             help="seed of the perturbations")
+    commission.add_argument("--workers", type=_whole(at_least=1), default=1,
+                            help="render the cameras in this many processes (at most the "
+                            "machine's processors)")
 
     robot = commands.add_parser(
         "import-robot", help="turn a vendor URDF into a Drake-ready package: meshes converted, "
@@ -320,6 +324,26 @@ def _cap_workers(args):
         args.workers = processors
 
 
+@contextlib.contextmanager
+def _rendering_workers(evaluator, args):
+    """While the block runs, the evaluator renders new cameras in ``args.workers``
+    processes (capped at the machine's processors), as the optimizer does."""
+    from drake_occl.scenario_bundle import bundle_scenario
+    from drake_occl.visibility_workers import VisibilityWorkers
+    _cap_workers(args)
+    if args.workers == 1:
+        yield
+        return
+    workers = VisibilityWorkers(bundle_scenario(args.scenario), args.voxel_size,
+                                evaluator.positions(), args.workers)
+    evaluator.compute_with(workers.compute_many)
+    try:
+        yield
+    finally:
+        evaluator.compute_with(None)
+        workers.close()
+
+
 def _report_minimum(summary, out):
     """Prints what run_minimum_cameras found; 1 when no count reached the target."""
     for count in summary["counts"]:
@@ -344,8 +368,6 @@ def _report(args):
     from drake_occl.mounting_tolerance import MountingTolerance
     from drake_occl.reports import table1_json, table1_text
     from drake_occl.scenario import load_scenario
-    from drake_occl.scenario_bundle import bundle_scenario
-    from drake_occl.visibility_workers import VisibilityWorkers
 
     tolerance = (None if args.tolerance is None else
                  MountingTolerance.parse(args.tolerance, args.samples, args.seed))
@@ -358,17 +380,11 @@ def _report(args):
             raise InputError("--random-poses", None,
                              "the cell has no robots to move: pass --random-poses 0")
         evaluator.add_unseen_random_poses(args.random_poses, args.seed)
-    _cap_workers(args)
-    workers = VisibilityWorkers(bundle_scenario(args.scenario), args.voxel_size,
-                                evaluator.positions(), args.workers)
-    evaluator.compute_with(workers.compute_many)
-    try:
+    with _rendering_workers(evaluator, args):
         rows = [(path, len(layout.cameras), evaluator.evaluate_layout(layout),
                  evaluator.drop_one_figures(layout) if args.drop_one else None,
                  tolerance and tolerance.figures(evaluator, layout))
                 for path, layout in layouts]
-    finally:
-        workers.close()
     if args.json:
         print(json.dumps(table1_json(rows, {"count": args.random_poses, "seed": args.seed})))
     else:
@@ -378,6 +394,7 @@ def _report(args):
 
 def _commission(args):
     from drake_occl.commissioning import write_commissioning
+    from drake_occl.evaluation import LayoutEvaluator
     from drake_occl.layout import load_layout
     from drake_occl.mounting_tolerance import MountingTolerance
     from drake_occl.scenario import load_scenario
@@ -389,8 +406,10 @@ def _commission(args):
     layout = load_layout(args.layout)  # the small file first
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
+    evaluator = LayoutEvaluator(scenario)
     meshcat = _start_meshcat()
-    figures = write_commissioning(scenario, layout, out, tolerance, args.layout, meshcat)
+    with _rendering_workers(evaluator, args):
+        figures = write_commissioning(evaluator, layout, out, tolerance, args.layout, meshcat)
     unmet = [f"{r['region']} in {r['scenario']}" for r in figures["critical_regions"]
              if not r["met"]]
     print(f"wrote {out / 'index.html'}, {out / 'report.json'} and {out / 'scene.html'}"

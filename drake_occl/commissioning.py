@@ -19,7 +19,6 @@ import numpy as np
 
 from drake_occl.atomic_files import write_atomic
 from drake_occl.coverage_map import save_coverage_maps, worst_pose_panels
-from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import camera_transform
 from drake_occl.reports import depth_dict, worst_failure
 
@@ -98,11 +97,11 @@ def commissioning_figures(evaluator, layout, tolerance) -> tuple[dict, list]:
     return figures, results
 
 
-def write_commissioning(scenario, layout, out, tolerance, layout_file="", meshcat=None):
-    """Writes DIR/index.html, DIR/report.json and (with a ``meshcat``) DIR/scene.html.
-    Returns report.json's object."""
+def write_commissioning(evaluator, layout, out, tolerance, layout_file="", meshcat=None):
+    """Writes DIR/index.html, DIR/report.json and (with a ``meshcat``) DIR/scene.html
+    for a layout on the evaluator's scenario. Returns report.json's object."""
     out = Path(out)
-    evaluator = LayoutEvaluator(scenario)
+    scenario = evaluator.scenario
     figures, results = commissioning_figures(evaluator, layout, tolerance)
     figures["layout"] = str(layout_file)
     q = evaluator.pose_list[0].q if evaluator.pose_list else evaluator.positions()
