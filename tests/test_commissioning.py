@@ -3,7 +3,6 @@
 import base64
 import io
 import json
-import os
 import re
 
 import numpy as np
@@ -14,7 +13,7 @@ from drake_occl.cli import main
 from drake_occl.commissioning import axis_target
 from drake_occl.layout import CameraPose
 from drake_occl.scenario import Workspace
-from tests.test_meshcat_view import CHROMIUM, LAYOUT, chromium, scene_tree
+from tests.browser import LAYOUT, chromium, needs_chromium, scene_tree
 
 WORKSPACE = Workspace(min=[0, 0, 0], max=[2.5, 2.0, 1.6], voxel_size=0.08)
 
@@ -43,9 +42,7 @@ def decoded_pictures(page):
             for data in re.findall(r'src="data:image/png;base64,([^"]+)"', page)]
 
 
-@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"),
-                    reason="needs Debian's chromium (apt-get install chromium), as .ci/run "
-                    "installs it")
+@needs_chromium
 def test_commission_writes_a_self_contained_page_and_the_figures(write_cell, cell_yaml,
                                                                  tmp_path, capsys):
     scenario = write_cell(cell_yaml(scenarios="[{name: ready, poses: [ready, reach]}]"))

@@ -1,9 +1,6 @@
 """Meshcat scenes in a real browser: headless Chromium opens the static HTML that
 ``inspect`` and ``simulate`` save, and a page ``inspect`` serves live."""
 
-import os
-import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -12,27 +9,10 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-CHROMIUM = shutil.which("chromium")
+from tests.browser import LAYOUT, chromium, needs_chromium, scene_tree
+
 # .ci/run installs Debian's chromium; elsewhere the browser tests say what is missing.
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None and not os.environ.get("CI"),
-    reason="needs Debian's chromium (apt-get install chromium), as .ci/run installs it")
-
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-
-
-def chromium(url, tmp_path, *args):
-    profile = tmp_path / f"profile{len(list(tmp_path.glob('profile*')))}"
-    return subprocess.run([CHROMIUM or "chromium", *FLAGS, f"--user-data-dir={profile}",
-                           "--virtual-time-budget=6000", *args, url],
-                          capture_output=True, text=True, timeout=180)
-
-
-def scene_tree(url, tmp_path):
-    """The names in meshcat's scene tree panel once the page has loaded."""
-    dom = chromium(url, tmp_path, "--dump-dom").stdout
-    return set(re.findall(r'<li class="title">([^<]+)</li>', dom))
+pytestmark = needs_chromium
 
 
 def screenshot_is_a_picture(url, tmp_path):
@@ -41,11 +21,6 @@ def screenshot_is_a_picture(url, tmp_path):
     pixels = imread(shot)[..., :3]
     colours = len(np.unique((pixels * 255).astype(np.uint8).reshape(-1, 3), axis=0))
     return pixels.std() > 0.05 and colours > 50
-
-
-LAYOUT = ("cameras:\n"
-          "  - {name: north_cam, position: [1.2, 2.3, 2.0], yaw_deg: -90, pitch_deg: 40}\n"
-          "  - {name: west_cam, position: [-0.4, 0.8, 2.0], yaw_deg: 10, pitch_deg: 35}\n")
 
 
 def drake_occl(*args):
