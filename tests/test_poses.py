@@ -113,9 +113,11 @@ def test_floor_and_fixtures_reject_poses(load_cell):
         assert sampler.in_collision(q) and signed_distance_collisions(cell, q)
 
 
-def test_no_valid_pose_is_a_clear_error(load_cell, box_model):
-    box = box_model([4.0, 4.0, 4.0])  # a fixture the arm sits inside
-    scenario = load_cell(f"""
+@pytest.fixture
+def arm_inside_a_block(load_cell, box_model):
+    """A cell whose arm sits inside a fixture: no pose of it is free of contact."""
+    box = box_model([4.0, 4.0, 4.0])
+    return load_cell(f"""
 directives:
   - add_model: {{name: arm, file: {ARM}}}
   - add_weld: {{parent: world, child: arm::base}}
@@ -123,6 +125,10 @@ directives:
   - add_weld: {{parent: world, child: block::base}}
 scenarios: [{{name: s, random: {{count: 1, seed: 0}}}}]
 """)
+
+
+def test_no_valid_pose_is_a_clear_error(arm_inside_a_block):
+    scenario = arm_inside_a_block
     cell = build_cell_diagram(scenario, [])
     with pytest.raises(InputError, match="no collision-free pose") as error:
         scenario_poses(cell, scenario)
@@ -170,16 +176,8 @@ scenarios: [{name: s, poses: [ready, handshake]}]
     assert signed_distance_collisions(cell, PoseResolver(cell, "").named(scenario, "handshake", ""))
 
 
-def test_no_valid_pose_names_the_most_frequent_contacts(load_cell, box_model):
-    box = box_model([4.0, 4.0, 4.0])  # a fixture the arm sits inside
-    scenario = load_cell(f"""
-directives:
-  - add_model: {{name: arm, file: {ARM}}}
-  - add_weld: {{parent: world, child: arm::base}}
-  - add_model: {{name: block, file: {box}}}
-  - add_weld: {{parent: world, child: block::base}}
-scenarios: [{{name: s, random: {{count: 1, seed: 0}}}}]
-""")
+def test_no_valid_pose_names_the_most_frequent_contacts(arm_inside_a_block):
+    scenario = arm_inside_a_block
     with pytest.raises(InputError, match=r"most frequent contacts: arm::\w+ with block::base in "
                        "100 %"):
         scenario_poses(build_cell_diagram(scenario, []), scenario)
