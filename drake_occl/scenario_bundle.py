@@ -29,7 +29,7 @@ from pathlib import Path
 
 from drake_occl.model_meshes import mesh_references, parse_model
 from drake_occl.model_packages import make_package_map, resolve_model_url
-from drake_occl.scenario import Scenario, load_scenario
+from drake_occl.scenario import Scenario, load_scenario, tag_joint_name_poses
 from drake_occl.yaml_files import load_typed
 
 # Where workers unpack bundles; by default <temp>/drake-occl-bundles.
@@ -46,7 +46,7 @@ def scenario_files(path) -> list[Path]:
     name. Raises InputError naming the file and field of a reference that does
     not resolve."""
     path = Path(path).resolve()
-    scenario = load_typed(path, Scenario)
+    scenario = load_typed(path, Scenario, prepare=tag_joint_name_poses)
     folder = path.parent
     xmls = [(folder / xml).resolve() for xml in scenario.package_xmls]
     package_map = make_package_map(xmls)

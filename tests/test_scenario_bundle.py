@@ -60,6 +60,12 @@ def test_the_files_of_a_scenario(tmp_path, cell_yaml):
                      "cell/parts/meshes/cube.obj", "elsewhere/pillar.sdf", "elsewhere/cube.obj"}
 
 
+def test_poses_by_joint_name_bundle_too(tmp_path, cell_yaml):
+    path = tmp_path / "cell.yaml"
+    path.write_text(cell_yaml(named_poses="\n  ready: {arm: {joint_2: -0.5}}"))
+    assert path.resolve() in scenario_files(path)  # loaded, the !dict tags added
+
+
 def test_a_worker_elsewhere_loads_the_bundled_scenario(tmp_path, cell_yaml, monkeypatch):
     scenario, cell, elsewhere = write_files(tmp_path, cell_yaml)
     bundle = bundle_scenario(scenario)
