@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_timing import median_seconds
 
 from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import camera_transform, load_layout
@@ -112,15 +113,6 @@ def robot_motion_frame(evaluator, X_WCs, deployed, depths):
         sys.exit("event-driven labels differ from a full classification")
     share = deployed.changed_pixels / (deployed.num_cameras * deployed.model.pixels)
     return statistics.median(times), share
-
-
-def median_seconds(function, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def peak_rss_mb():

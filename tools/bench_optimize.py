@@ -19,7 +19,6 @@ the paper's manual 4-camera layout.
 
 import argparse
 import json
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -27,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_timing import median_seconds
 
 from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.evaluation import LayoutEvaluator
@@ -52,15 +52,6 @@ def cold_candidate(evaluator, cell, context, layout):
         labels.append(classifier.classify(cell.pooled_depths(context)))
         evaluator.coverage.stats(labels[-1])
     return labels
-
-
-def median_ms(function, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
 
 
 def optimize_run(figures):
@@ -104,11 +95,12 @@ def main(argv=None):
                                         np.tile([4, 3.35, 60, 180], 50))).cameras)
     figures = {
         "poses": len(evaluator.pose_list), "voxels": evaluator.grid.count,
-        "cold_candidate_ms": median_ms(
+        "cold_candidate_ms": 1e3 * median_seconds(
             lambda: cold_candidate(evaluator, cell, context, layout), args.repeats),
-        "camera_visibility_ms": median_ms(
+        "camera_visibility_ms": 1e3 * median_seconds(
             lambda: evaluator.library.slots([next(new_cameras)]), args.repeats),
-        "layout_eval_ms": median_ms(lambda: evaluator.layout_figures(layout), 20 * args.repeats),
+        "layout_eval_ms": 1e3 * median_seconds(lambda: evaluator.layout_figures(layout),
+                                               20 * args.repeats),
         "camera_bytes": evaluator.library.camera_bytes,
     }
     figures["cold_over_layout_eval"] = figures["cold_candidate_ms"] / figures["layout_eval_ms"]
