@@ -30,6 +30,7 @@ from drake_occl.occlusion_kernel import (
     depth_thresholds,
     project_voxels,
 )
+from drake_occl.voxel_grid import VoxelGrid
 
 # The library's default memory limit [bytes]: about 3,600 cameras of 21 poses at 5 cm,
 # 230 at 2 cm.
@@ -73,9 +74,8 @@ class VisibilityRenderer:
     worker processes build their own from the same scenario and positions.
     """
 
-    def __init__(self, scenario, poses, cell=None):
-        from drake_occl.voxel_grid import VoxelGrid
-        self.cell = cell or build_cell_diagram(scenario, ["camera"])
+    def __init__(self, scenario, poses):
+        self.cell = build_cell_diagram(scenario, ["camera"])
         self.context = self.cell.create_context()
         self.grid = VoxelGrid.from_workspace(scenario.workspace)
         self.tolerance = 0.5 * self.grid.size
