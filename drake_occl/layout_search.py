@@ -11,14 +11,15 @@ searches around NSGA-II use that:
   :func:`neighbour_cameras` grows that library around the best layouts' cameras.
 - :func:`refine` moves one camera of a layout at a time, anywhere (a pattern
   search with shrinking steps), rendering only the moved camera: it polishes
-  what NSGA-II found to mounting precision.
+  what NSGA-II found to mounting precision; :func:`relocated` moves one camera
+  far away, to start the pattern search again in another basin.
 
 Both minimize a scalar score of a layout's (F, G): see :func:`chebyshev_score`.
 """
 
 import numpy as np
 
-from drake_occl.placement import into_bounds, layout_from_vector, rim_camera
+from drake_occl.placement import camera_distances, into_bounds, layout_from_vector, rim_camera
 
 # Score added per unit of summed constraint violation (G > 0, covered ratio short of
 # min_covered): 1 % of a region missing outweighs 10 % of the work space uncovered.
@@ -89,16 +90,25 @@ def _score_of(problem, x, weights):
 
 def greedy_swap(problem, candidates, num_cameras, weights=None, max_passes=4):
     """A layout of ``num_cameras`` of the ``candidates`` (L, 4), built greedily and
-    improved by swaps. Every candidate must be in the evaluator's library already
-    (nothing is rendered). Returns the decision vector (4 * num_cameras,)."""
+    improved by swaps (:func:`swap_search`). Every candidate must be in the
+    evaluator's library already (nothing is rendered). Returns the decision vector
+    (4 * num_cameras,)."""
     chosen = []
     for _ in range(num_cameras):
         scores = [_score_of(problem, np.concatenate(chosen + [c]), weights) for c in candidates]
         chosen.append(candidates[int(np.argmin(scores))])
+    return swap_search(problem, np.concatenate(chosen), candidates, weights, max_passes)
+
+
+def swap_search(problem, x, candidates, weights=None, max_passes=4):
+    """Swaps single cameras of layout ``x`` (4 * M,) for ``candidates`` (L, 4) while
+    that lowers the score, for at most ``max_passes`` passes over the cameras; the
+    candidates must be rendered already. Returns the decision vector."""
+    chosen = list(np.asarray(x, dtype=float).reshape(-1, 4))
     best = _score_of(problem, np.concatenate(chosen), weights)
     for _ in range(max_passes):
         improved = False
-        for i in range(num_cameras):
+        for i in range(len(chosen)):
             for candidate in candidates:
                 trial = chosen[:i] + [candidate] + chosen[i + 1:]
                 score = _score_of(problem, np.concatenate(trial), weights)
@@ -107,6 +117,19 @@ def greedy_swap(problem, candidates, num_cameras, weights=None, max_passes=4):
         if not improved:
             break
     return np.concatenate(chosen)
+
+
+def relocated(problem, x, camera, candidates, min_distance, weights=None):
+    """Layout ``x`` (4 * M,) with camera ``camera`` moved to the best of the
+    ``candidates`` (L, 4, rendered already) that lie at least ``min_distance``
+    (camera_distances) from where it was: a large move out of a local optimum.
+    Returns the decision vector, or None when no candidate is that far."""
+    cameras = np.asarray(x, dtype=float).reshape(-1, 4)
+    far = candidates[camera_distances(cameras[camera], candidates)[0] >= min_distance]
+    if not len(far):
+        return None
+    trials = [np.concatenate([*cameras[:camera], c, *cameras[camera + 1:]]) for c in far]
+    return trials[int(np.argmin([_score_of(problem, t, weights) for t in trials]))]
 
 
 # Pattern-search steps of refine: first and smallest, per variable (m, m, deg, deg).

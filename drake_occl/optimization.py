@@ -10,8 +10,10 @@ per-camera visibilities (:mod:`drake_occl.camera_visibility`):
    moved to the nearest library cameras (NearestCandidate), so that a generation
    renders nothing; ten times during the run the library grows by neighbours of
    the best layouts' cameras (``optimizer.densify_cameras`` in all);
-4. refinement: a pattern search moves one camera of the best layouts at a time,
-   anywhere, rendering only the moved camera (``optimizer.refine_cameras``).
+4. refinement: a pattern search moves one camera of a layout at a time, anywhere,
+   rendering only the moved camera, from one basin after another (the
+   population's distinct best layouts, then the best with a camera relocated)
+   until ``optimizer.refine_cameras`` are spent.
 
 A run holds its folder locked (:mod:`drake_occl.run_folder`) and writes into it:
 - ``checkpoint.npz`` after every generation: the population, the random
@@ -54,11 +56,13 @@ from drake_occl.layout_search import (
     greedy_swap,
     neighbour_cameras,
     refine,
+    relocated,
 )
 from drake_occl.placement import (
     CameraPlacementProblem,
     NearestCandidate,
     RimSampling,
+    camera_distances,
     layout_from_vector,
     vector_from_layout,
 )
@@ -264,24 +268,55 @@ def _seed_weights(num_objectives):
 
 
 def _refined_front(problem, algorithm, config, progress):
-    """Stage 4: the non-dominated set of the final population's front and its best
-    layouts refined by moving single cameras. Returns [(x, F, G)], sorted by F."""
+    """Stage 4: the non-dominated set of the final population's front and its refined
+    layouts. Returns [(x, F, G)], sorted by F.
+
+    The budget goes to the worst objective (chebyshev_score), in starts that each
+    run the pattern search until it converges: first the population's best layouts
+    that are no near copy of one started from already, then, when the population
+    has no new basin left, the best refined layout with one camera relocated far
+    away (the cameras take turns). A worst-pose objective has many local optima, so
+    starting again from another basin pays more than polishing one layout further.
+    """
     members = [(np.asarray(ind.X, float), np.asarray(ind.F, float), np.asarray(ind.G, float))
                for ind in algorithm.opt]
-    budget = config["refine_cameras"]
-    if budget:
-        # Half the budget to the worst objective, the rest to each objective leading.
-        targets = _seed_weights(problem.n_obj)
-        shares = [budget] if len(targets) == 1 else \
-            [budget // 2] + [budget // 2 // (len(targets) - 1)] * (len(targets) - 1)
-        for weights, share in zip(targets, shares):
-            start = min(members, key=lambda m: chebyshev_score(m[1], m[2], weights))
-            x, _ = refine(problem, start[0], share, weights)
-            F, G = problem.objectives_of(layout_from_vector(problem.placement, x))
-            members.append((x, F, G))
-            progress(f"refined (weights {weights.tolist()}, {share} cameras): "
-                     + ", ".join(f"{n} {f:.2f} %" for n, f in zip(problem.objective_names, F)))
+    population = [np.asarray(ind.X, float) for ind in sorted(
+        algorithm.pop, key=lambda ind: chebyshev_score(ind.F, ind.G))]
+    candidates = algorithm.repair.cameras
+    library = problem.evaluator.library
+    budget, started, best, kicks = config["refine_cameras"], [], None, 0
+    while budget > 0 and kicks < MAX_RELOCATIONS:
+        x = next((x for x in population if not any(_near_copy(x, s) for s in started)), None)
+        if x is None:  # the population's basins are done: relocate a camera of the best
+            x = relocated(problem, best[0], kicks % problem.num_cameras, candidates,
+                          NEAR_COPY_DISTANCE)
+            kicks += 1
+            if x is None:
+                continue
+        started.append(x)
+        before = library.misses
+        x, score = refine(problem, x, budget)
+        budget -= library.misses - before
+        F, G = problem.objectives_of(layout_from_vector(problem.placement, x))
+        members.append((x, F, G))
+        if best is None or score < best[1]:
+            best = (x, score)
+        progress(f"refined start {len(started)} ({library.misses - before} cameras): "
+                 + ", ".join(f"{n} {f:.2f} %" for n, f in zip(problem.objective_names, F)))
     return _non_dominated(members)
+
+
+# Two layouts are near copies when every camera of one has a camera of the other
+# this close (camera_distances: a metre, or 20 degrees).
+NEAR_COPY_DISTANCE = 0.5
+# At most this many refinement starts from relocated cameras: a bound for a budget
+# that renders nothing new (every moved camera in the library already).
+MAX_RELOCATIONS = 16
+
+
+def _near_copy(x, other):
+    """Whether layout vectors ``x`` and ``other`` (4 * M,) are near copies."""
+    return bool(np.all(camera_distances(x, other).min(axis=1) <= NEAR_COPY_DISTANCE))
 
 
 def _non_dominated(members):

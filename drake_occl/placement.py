@@ -141,6 +141,17 @@ class CameraPlacementProblem(Problem):
 CAMERA_DISTANCE_SCALE = np.array([1.0, 1.0, 20.0, 20.0])
 
 
+def camera_distances(a, b) -> np.ndarray:
+    """(K, L) float64 distances between cameras (K, 4) and (L, 4) ``[x, y, pitch,
+    yaw]``, per CAMERA_DISTANCE_SCALE, yaw the short way round."""
+    a = np.asarray(a, dtype=float).reshape(-1, 4)
+    b = np.asarray(b, dtype=float).reshape(-1, 4)
+    diff = (a[:, None, :] - b[None, :, :]) / CAMERA_DISTANCE_SCALE
+    diff[..., 3] = (np.mod(a[:, None, 3] - b[None, :, 3] + 180.0, 360.0)
+                    - 180.0) / CAMERA_DISTANCE_SCALE[3]
+    return np.sqrt(np.einsum("klv,klv->kl", diff, diff))
+
+
 class NearestCandidate(Repair):
     """Moves each camera of a decision vector to the nearest camera of a library.
 
@@ -169,11 +180,7 @@ class NearestCandidate(Repair):
 
     def nearest(self, cameras) -> np.ndarray:
         """(K,) int64: the index of the library camera nearest to each of (K, 4)."""
-        cameras = np.asarray(cameras, dtype=float).reshape(-1, 4)
-        diff = (cameras[:, None, :] - self.cameras[None, :, :]) / CAMERA_DISTANCE_SCALE
-        diff[..., 3] = (np.mod(cameras[:, None, 3] - self.cameras[None, :, 3] + 180.0, 360.0)
-                        - 180.0) / CAMERA_DISTANCE_SCALE[3]
-        return np.argmin(np.einsum("klv,klv->kl", diff, diff), axis=1)
+        return np.argmin(camera_distances(cameras, self.cameras), axis=1)
 
     def _do(self, problem, X, **kwargs):
         X = np.atleast_2d(np.asarray(X, dtype=float))

@@ -130,7 +130,7 @@ class OptimizerConfig:
     # Candidate cameras rendered up front: the seeding's choice and NSGA-II's library.
     candidates: int = 400
     # New cameras added to the library around the best layouts during NSGA-II.
-    densify_cameras: int = 1200
+    densify_cameras: int = 600
     # New cameras the refinement after NSGA-II may render (0: no refinement).
     refine_cameras: int = 800
 

@@ -11,6 +11,7 @@ identical to computing in the main process.
 
 import hashlib
 import multiprocessing
+import os
 
 import numpy as np
 
@@ -33,6 +34,10 @@ def _renderer(spec):
 def _pool_init(spec):
     global _POOL_SPEC
     _POOL_SPEC = spec
+    # The pool has a process per core: Mesa's software rasterizer (llvmpipe) in each
+    # would start a thread per core too, and the oversubscribed cores render slower
+    # (tools/bench_optimize.py). A value the user set stands.
+    os.environ.setdefault("LP_NUM_THREADS", "1")
 
 
 def _pool_compute(camera):
