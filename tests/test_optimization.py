@@ -277,3 +277,14 @@ def test_more_than_three_objectives_warn(write_cell, optimization_cell_yaml):
     with pytest.warns(UserWarning, match="4 objectives"):
         problem = CameraPlacementProblem(evaluator, 2)
     assert problem.n_obj == 4 and problem.n_ieq_constr == 4
+
+
+def test_refinement_starts_again_in_other_basins_within_its_budget(small_cell, tmp_path):
+    lines = []
+    pareto = run_optimization(OptimizationSettings(str(small_cell), str(tmp_path / "run"),
+                                                   densify_cameras=0, refine_cameras=300),
+                              progress=lines.append)
+    starts = [line for line in lines if line.startswith("refined start")]
+    assert len(starts) >= 2
+    # 12 candidates up front, then at most the budget and the last round (8 cameras).
+    assert 12 < pareto["visibility_library"]["misses"] <= 12 + 300 + 8
