@@ -4,6 +4,7 @@
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -60,24 +61,40 @@ def test_simulate_saves_an_animation_with_the_guard(cell, tmp_path):
     assert sum(name.startswith(("000_t", "001_t")) for name in names) == 2  # frames over time
 
 
+def serving_url(log, server, timeout=120):
+    """The URL ``inspect`` prints once it serves, read from its stderr log file."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and server.poll() is None:
+        for line in log.read_text().splitlines():
+            if line.startswith("serving "):
+                return line.split()[1]
+        time.sleep(0.2)
+    return None
+
+
 def test_inspect_serves_a_live_page(cell, tmp_path):
     scenario, layout = cell
-    server = subprocess.Popen(
-        [sys.executable, "-m", "drake_occl.cli", "inspect", str(scenario), "--layout", str(layout),
-         "--pose", "ready"], stderr=subprocess.PIPE, text=True)
+    # Its stderr goes to a file, not a pipe: a server blocked on a full pipe would not
+    # answer Ctrl-C.
+    log = tmp_path / "inspect.log"
+    with log.open("w") as stderr:
+        server = subprocess.Popen(
+            [sys.executable, "-m", "drake_occl.cli", "inspect", str(scenario), "--layout",
+             str(layout), "--pose", "ready"], stderr=stderr)
     try:
-        url = None
-        for line in server.stderr:
-            if line.startswith("serving "):
-                url = line.split()[1]
-                break
-        assert url and url.startswith("http://localhost:")
+        url = serving_url(log, server)
+        assert url and url.startswith("http://localhost:"), log.read_text()
         names = scene_tree(url, tmp_path)
         assert {"cameras", "north_cam", "voxels", "occluded", "cell"} <= names
         assert screenshot_is_a_picture(url, tmp_path)
     finally:
         server.send_signal(signal.SIGINT)
-        assert server.wait(timeout=30) == 0
+        try:
+            returncode = server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            returncode = "no exit 30 s after Ctrl-C"
+        assert returncode == 0, log.read_text()
 
 
 @pytest.mark.slow  # about 15 s: a station run and two browser loads
