@@ -66,6 +66,8 @@ scenarios:
     ("{nobody: [0]}", "nobody", "unknown model instance"),
     ("{left: [0, 0, 0]}", "left", "expected 6 joint positions"),
     ("{left: [0, 0, 0, 0, 3.0, 0]}", "left[4]", "outside the limits"),
+    ("{left: {joint_9: 0}}", "left.joint_9", "unknown joint .*'joint_1'"),
+    ("{left: {joint_5: 3.0}}", "left", "outside the limits .* of 'joint_5'"),
 ])
 def test_bad_poses_name_the_field(load_cell, pose, field, words):
     cell, scenario = cell_and_scenario(load_cell, f"scenarios: [{{name: s, poses: [{pose}]}}]\n")
@@ -149,17 +151,6 @@ scenarios:
                    for p in scenario_poses(cell, scenario)["s"])
     np.testing.assert_allclose(bow, [3.0, 0.5, 0, 0, 0, 0])
     np.testing.assert_allclose(inline, [-0.7, 0, 0, 0, 0, 0])
-
-
-@pytest.mark.parametrize("pose, field, words", [
-    ("{left: {joint_9: 0}}", "left.joint_9", "unknown joint .*'joint_1'"),
-    ("{left: {joint_5: 3.0}}", "left", "outside the limits .* of 'joint_5'"),
-])
-def test_bad_joint_names_and_values_name_the_joint(load_cell, pose, field, words):
-    cell, scenario = cell_and_scenario(load_cell, f"scenarios: [{{name: s, poses: [{pose}]}}]\n")
-    with pytest.raises(InputError, match=words) as error:
-        scenario_poses(cell, scenario)
-    assert error.value.field == f"scenarios[0].poses[0].{field}"
 
 
 def test_a_named_pose_in_collision_names_the_bodies(load_cell):
