@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -600,11 +601,24 @@ def _finish_meshcat(meshcat, html, serve, extra_html=None):
         print(f"saved {html}", file=sys.stderr)
     if serve:
         print(f"serving {meshcat.web_url()} until Ctrl-C", file=sys.stderr)
-        try:
-            while True:
-                time.sleep(0.5)
-        except KeyboardInterrupt:
-            pass
+        _serve_until_stopped()
+
+
+def _serve_until_stopped():
+    """Sleeps until Ctrl-C or SIGTERM. Both are handled here on purpose: a process
+    started in the background by a shell inherits SIGINT ignored, and would
+    otherwise serve on after the Ctrl-C its caller sends."""
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _message(error, args):

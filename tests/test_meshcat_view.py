@@ -75,12 +75,14 @@ def serving_url(log, server, timeout=120):
 def test_inspect_serves_a_live_page(cell, tmp_path):
     scenario, layout = cell
     # Its stderr goes to a file, not a pipe: a server blocked on a full pipe would not
-    # answer Ctrl-C.
+    # answer Ctrl-C. It starts with SIGINT ignored, as a shell's background job does,
+    # and must stop on Ctrl-C all the same.
     log = tmp_path / "inspect.log"
     with log.open("w") as stderr:
         server = subprocess.Popen(
             [sys.executable, "-m", "drake_occl.cli", "inspect", str(scenario), "--layout",
-             str(layout), "--pose", "ready"], stderr=stderr)
+             str(layout), "--pose", "ready"], stderr=stderr,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
         url = serving_url(log, server)
         assert url and url.startswith("http://localhost:"), log.read_text()
