@@ -6,18 +6,25 @@ optimizer hands each batch of unseen cameras to workers. A worker builds its own
 the scenario file and every file it references (scenario_bundle: a Dask worker
 may see neither our working directory nor the scenario's folder) and the run's
 pose positions, and returns packed bit sets, so results are
-identical to computing in the main process.
+identical to computing in the main process. A worker process that dies (one
+segfaulted under VTK in some 15,000 cameras rendered here) costs its batch
+being rendered again by new workers, not the run.
 """
 
 import hashlib
 import multiprocessing
 import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
 from drake_occl.errors import InputError
 
 _RENDERERS = {}  # in a worker: (bundle digest, voxel size, positions digest) -> renderer
+# A batch whose workers die is rendered again by new ones this many times at most.
+POOL_RESTARTS = 3
 
 
 def _renderer(spec):
@@ -64,8 +71,11 @@ class VisibilityWorkers:
             self.client = _connect_dask(dask_address)
             self._spec_future = self.client.scatter([self.spec], broadcast=True)[0]
         elif workers > 1:
-            self.pool = multiprocessing.get_context("spawn").Pool(
-                workers, initializer=_pool_init, initargs=(self.spec,))
+            self.pool = self._start_pool()
+
+    def _start_pool(self):
+        return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_pool_init, initargs=(self.spec,))
 
     @property
     def compute_many(self):
@@ -76,7 +86,18 @@ class VisibilityWorkers:
         return None
 
     def _compute_pool(self, cameras):
-        return self.pool.map(_pool_compute, cameras, chunksize=1)
+        for restart in range(POOL_RESTARTS + 1):
+            try:
+                return list(self.pool.map(_pool_compute, cameras))
+            except BrokenProcessPool:
+                self.pool.shutdown(wait=True, cancel_futures=True)
+                if restart == POOL_RESTARTS:
+                    self.pool = None
+                    raise RuntimeError(f"render workers died {POOL_RESTARTS + 1} times on one "
+                                       f"batch of {len(cameras)} cameras") from None
+                print(f"a render worker died; {self.workers} new workers render the batch of "
+                      f"{len(cameras)} cameras again", file=sys.stderr)
+                self.pool = self._start_pool()
 
     def _compute_dask(self, cameras):
         futures = self.client.map(_dask_compute, cameras, spec=self._spec_future, pure=False)
@@ -84,7 +105,7 @@ class VisibilityWorkers:
 
     def close(self):
         if self.pool is not None:
-            self.pool.terminate()
+            self.pool.shutdown(wait=True, cancel_futures=True)
             self.pool = None
         if self.client is not None:
             self.client.close()
