@@ -83,7 +83,7 @@ def neighbour_cameras(problem, cameras, count, scale=1.0, known=()):
     return np.array(found).reshape(-1, 4)
 
 
-def _score_of(problem, x, weights):
+def _score_of(problem, x, weights=None):
     F, G = problem.objectives_of(layout_from_vector(problem.placement, x))
     return chebyshev_score(F, G, weights)
 
@@ -119,7 +119,7 @@ def swap_search(problem, x, candidates, weights=None, max_passes=4):
     return np.concatenate(chosen)
 
 
-def relocated(problem, x, camera, candidates, min_distance, weights=None):
+def relocated(problem, x, camera, candidates, min_distance):
     """Layout ``x`` (4 * M,) with camera ``camera`` moved to the best of the
     ``candidates`` (L, 4, rendered already) that lie at least ``min_distance``
     (camera_distances) from where it was: a large move out of a local optimum.
@@ -129,7 +129,7 @@ def relocated(problem, x, camera, candidates, min_distance, weights=None):
     if not len(far):
         return None
     trials = [np.concatenate([*cameras[:camera], c, *cameras[camera + 1:]]) for c in far]
-    return trials[int(np.argmin([_score_of(problem, t, weights) for t in trials]))]
+    return trials[int(np.argmin([_score_of(problem, t) for t in trials]))]
 
 
 # Pattern-search steps of refine: first and smallest, per variable (m, m, deg, deg).
@@ -137,19 +137,19 @@ REFINE_START_STEPS = np.array([0.2, 0.2, 4.0, 8.0])
 REFINE_MIN_STEPS = np.array([0.01, 0.01, 0.25, 0.25])
 
 
-def refine(problem, x, new_cameras, weights=None, progress=None):
-    """Moves one camera at a time while the score improves, rendering at most
-    ``new_cameras`` cameras. A round tries one camera moved by plus and minus the
-    step in each variable (in one batch, so workers render them together) and takes
-    the best improving move; the cameras take turns, and the steps halve once no
-    camera improves at the current steps.
+def refine(problem, x, new_cameras):
+    """Moves one camera at a time while the score (chebyshev_score, the worst
+    objective) improves, rendering at most ``new_cameras`` cameras. A round tries
+    one camera moved by plus and minus the step in each variable (in one batch, so
+    workers render them together) and takes the best improving move; the cameras
+    take turns, and the steps halve once no camera improves at the current steps.
 
     Returns (x, score): the refined decision vector and its score.
     """
     x = np.asarray(x, dtype=float).copy()
     library = problem.evaluator.library
     steps = REFINE_START_STEPS.copy()
-    best = _score_of(problem, x, weights)
+    best = _score_of(problem, x)
     spent, camera, stalled = 0, 0, 0
     while spent < new_cameras and np.any(steps >= REFINE_MIN_STEPS):
         trials = []
@@ -164,7 +164,7 @@ def refine(problem, x, new_cameras, weights=None, progress=None):
         library.ensure([layout_from_vector(problem.placement, t).cameras[camera]
                         for t in trials])
         spent += library.misses - before
-        scores = [_score_of(problem, t, weights) for t in trials]
+        scores = [_score_of(problem, t) for t in trials]
         k = int(np.argmin(scores)) if scores else -1
         if k >= 0 and scores[k] < best - 1e-12:
             x, best, stalled = trials[k], scores[k], 0
@@ -173,6 +173,4 @@ def refine(problem, x, new_cameras, weights=None, progress=None):
             if stalled == problem.num_cameras:
                 steps, stalled = steps / 2, 0
         camera = (camera + 1) % problem.num_cameras
-        if progress is not None:
-            progress(best, spent)
     return x, best
