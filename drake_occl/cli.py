@@ -8,6 +8,7 @@ interrupted.
 
 import argparse
 import contextlib
+import io
 import json
 import os
 import signal
@@ -263,9 +264,12 @@ def _detect(args):
     if args.map:
         if not results:
             raise InputError(scenario.source, "scenarios", "there is no scenario to map")
+        from drake_occl.atomic_files import write_output
         from drake_occl.coverage_map import save_coverage_maps, worst_pose_panels
-        save_coverage_maps(args.map, evaluator.grid, worst_pose_panels(results), layout.cameras,
-                           scenario.critical_regions)
+        picture = io.BytesIO()  # written as every output is: never through a link
+        save_coverage_maps(picture, evaluator.grid, worst_pose_panels(results), layout.cameras,
+                           scenario.critical_regions, format=Path(args.map).suffix[1:].lower())
+        write_output(args.map, picture.getvalue())
     if args.json:
         print(json.dumps(detection_json(evaluator.grid, results)))
     else:
@@ -279,11 +283,12 @@ def _optimize(args):
         run_minimum_cameras,
         run_optimization,
     )
-    from drake_occl.run_folder import RunLock
+    from drake_occl.run_folder import RunLock, check_run_folder
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", None, f"'{out}' is a file, not a folder")
+    check_run_folder(out)  # no link where a run writes, its lock included
     _cap_workers(args)
     settings = OptimizationSettings(
         scenario=args.scenario, out=args.out, cameras=args.cameras,
@@ -394,7 +399,7 @@ def _report(args):
 
 
 def _commission(args):
-    from drake_occl.commissioning import write_commissioning
+    from drake_occl.commissioning import check_commission_folder, write_commissioning
     from drake_occl.evaluation import LayoutEvaluator
     from drake_occl.layout import load_layout
     from drake_occl.mounting_tolerance import MountingTolerance
@@ -403,6 +408,7 @@ def _commission(args):
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", None, f"'{out}' is a file, not a folder")
+    check_commission_folder(out)  # before any work
     tolerance = MountingTolerance.parse(args.tolerance, args.samples, args.seed)
     layout = load_layout(args.layout)  # the small file first
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
@@ -421,7 +427,7 @@ def _commission(args):
 def _simulate(args):
     import contextlib
 
-    from drake_occl.atomic_files import write_atomic
+    from drake_occl.atomic_files import write_output
     from drake_occl.cell_simulation import CellSimulation
     from drake_occl.layout import load_layout
     from drake_occl.meshcat_view import recording, show_run
@@ -439,14 +445,14 @@ def _simulate(args):
     simulation = CellSimulation(scenario, layout, plan, args.plan, args.margin, args.threshold,
                                 meshcat=meshcat, keep_frames=bool(show))
     if args.graphviz:
-        write_atomic(args.graphviz, simulation.diagram.GetGraphvizString())
+        write_output(args.graphviz, simulation.diagram.GetGraphvizString())
     with recording(simulation.station) if show else contextlib.nullcontext():
         decisions = simulation.run(on_decision=_print_decision)
         if show:
             show_run(meshcat, layout, scenario, simulation.recorder.frames, simulation.detector,
                      simulation.guard, simulation.decisions())
     if args.events:
-        write_atomic(args.events, "".join(json.dumps(d.as_dict()) + "\n" for d in decisions))
+        write_output(args.events, "".join(json.dumps(d.as_dict()) + "\n" for d in decisions))
     if show:
         _finish_meshcat(meshcat, args.html, serve=args.meshcat)
     return 1 if any(d.decision == "warn" for d in decisions) else 0
@@ -463,7 +469,7 @@ def _print_decision(decision):
 def _replay(args):
     import contextlib
 
-    from drake_occl.atomic_files import write_atomic
+    from drake_occl.atomic_files import write_output
     from drake_occl.layout import load_layout
     from drake_occl.meshcat_view import recording, show_run
     from drake_occl.plan import load_plan
@@ -509,7 +515,7 @@ def _replay(args):
                      replay.decisions())
     decisions = [d for tick in ticks for d in tick.decisions]
     if args.events:
-        write_atomic(args.events, "".join(json.dumps(d.as_dict()) + "\n" for d in decisions))
+        write_output(args.events, "".join(json.dumps(d.as_dict()) + "\n" for d in decisions))
     if args.html:
         _finish_meshcat(meshcat, args.html, serve=False)
     return 1 if any(d.decision == "warn" for d in decisions) else 0
@@ -564,7 +570,9 @@ def _camera_counts(scenario, layout, names):
 
 
 def _check_output(option, path):
-    """Refuses an output file that cannot be written, before the work that makes it."""
+    """Refuses an output file that cannot be written, before the work that makes it:
+    a stream (a FIFO, /dev/stdout) is written in place, a link to anything else is
+    refused, never replaced (atomic_files.write_output)."""
     from drake_occl.atomic_files import unwritable_reason
     reason = path and unwritable_reason(path)
     if reason:
@@ -591,13 +599,13 @@ def _start_meshcat():
 def _finish_meshcat(meshcat, html, serve, extra_html=None):
     """Saves the static page (when asked, with ``extra_html`` at the end of its body)
     and serves until Ctrl-C (when asked)."""
-    from drake_occl.atomic_files import write_atomic
+    from drake_occl.atomic_files import write_output
     if html:
         page = meshcat.StaticHtml()
         if extra_html:
             at = page.rfind("</body>")
             page = page[:at] + extra_html + page[at:] if at >= 0 else page + extra_html
-        write_atomic(html, page)
+        write_output(html, page)
         print(f"saved {html}", file=sys.stderr)
     if serve:
         print(f"serving {meshcat.web_url()} until Ctrl-C", file=sys.stderr)

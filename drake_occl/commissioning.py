@@ -6,7 +6,12 @@ space's floor or a wall (a mark to aim at) and its rendered depth image; per
 scenario the coverage figures, coverage depth, one camera down (N-1) and mounting
 tolerance figures and the coverage maps; the critical regions' status; and a link
 to ``DIR/scene.html``, the Meshcat scene as ``inspect --html`` saves it.
-``DIR/report.json`` holds the same figures. Every file is written atomically.
+``DIR/report.json`` holds the same figures. The three are published together
+(atomic_files.publish_files: ``report.json`` and ``index.html`` removed first and
+moved in last), with ``DIR/.commission.json`` recording them: a Ctrl-C, a kill or a
+full disk never leaves a new ``scene.html`` beside an old ``index.html``, and a
+file that commission did not write is never replaced (check_commission_folder
+refuses it before any work).
 """
 
 import base64
@@ -17,10 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_occl.atomic_files import write_atomic
+from drake_occl.atomic_files import check_own_files, publish_files, unwritable_reason
 from drake_occl.coverage_map import save_coverage_maps, worst_pose_panels
+from drake_occl.errors import InputError
 from drake_occl.layout import camera_transform
 from drake_occl.reports import depth_dict, worst_failure
+
+PAGE, REPORT, SCENE = "index.html", "report.json", "scene.html"
+MANIFEST_FILE = ".commission.json"
+WRITER = "drake-occl commission"
 
 # The work space's faces, by (axis, side): side 0 at its min, 1 at its max.
 FACES = {(0, 0): "wall x min", (0, 1): "wall x max", (1, 0): "wall y min",
@@ -97,6 +107,17 @@ def commissioning_figures(evaluator, layout, tolerance) -> tuple[dict, list]:
     return figures, results
 
 
+def check_commission_folder(out):
+    """Refuses (InputError), before any work, an ``out`` folder commission cannot
+    write, or where it would replace a file it did not write (a user's
+    ``index.html``) or write through a link."""
+    check_own_files(out, [PAGE, REPORT, SCENE], MANIFEST_FILE, WRITER,
+                    unrecorded=[MANIFEST_FILE])
+    reason = unwritable_reason(Path(out) / PAGE)
+    if reason:
+        raise InputError(out, None, reason)
+
+
 def write_commissioning(evaluator, layout, out, tolerance, layout_file="", meshcat=None):
     """Writes DIR/index.html, DIR/report.json and (with a ``meshcat``) DIR/scene.html
     for a layout on the evaluator's scenario. Returns report.json's object."""
@@ -118,11 +139,13 @@ def write_commissioning(evaluator, layout, out, tolerance, layout_file="", meshc
         from drake_occl.meshcat_view import show_poses
         show_poses(meshcat, scenario, layout,
                    [(s.name, evaluator.poses[s.name]) for s in scenario.scenarios])
-        write_atomic(out / "scene.html", meshcat.StaticHtml())
-    write_atomic(out / "report.json", json.dumps(figures, indent=1))
-    write_atomic(out / "index.html", commissioning_page(
+    files = {SCENE: meshcat.StaticHtml()} if meshcat is not None else {}
+    files[REPORT] = json.dumps(figures, indent=1)
+    files[PAGE] = commissioning_page(
         figures, pictures, maps, evaluator.pose_list[0].name if evaluator.pose_list else "",
-        meshcat is not None))
+        meshcat is not None)
+    publish_files(out, files, MANIFEST_FILE, WRITER, last=(REPORT, PAGE),
+                  record={"layout": str(layout_file)})
     return figures
 
 

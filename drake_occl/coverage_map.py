@@ -60,14 +60,14 @@ def worst_pose_panels(results) -> list:
              "uncovered", r.worst_pose.labels) for r in results]
 
 
-def save_coverage_maps(path, grid, panels, cameras=(), regions=()):
+def save_coverage_maps(path, grid, panels, cameras=(), regions=(), format=None):
     """Writes the maps, one per (title, labels) panel, to a picture file (its format
-    from the name) or to a binary file object (PNG)."""
+    from the name) or to a binary file object (``format``, PNG by default)."""
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), squeeze=False)
     for ax, (title, labels) in zip(axes[0], panels):
         draw_coverage_map(ax, grid, labels, cameras, regions, title)
     fig.text(0.01, 0.01, "magenta: occluded share of the column, grey: out of sight, "
              "red: cameras, blue: critical regions", fontsize=8)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, format=format)
     plt.close(fig)

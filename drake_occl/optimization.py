@@ -23,7 +23,8 @@ A run holds its folder locked (:mod:`drake_occl.run_folder`) and writes into it:
   another run's checkpoint, and ends exactly where an uninterrupted run ends;
 - ``history.csv``, ``pareto.json``, ``selected.yaml``, ``solutions/NNN.yaml``,
   ``pareto.png`` and ``convergence.png`` when it is done, all moved in together
-  (``pareto.json`` last); resuming a finished run changes nothing.
+  (``pareto.json`` last), never over a file the run did not write; resuming a
+  finished run changes nothing, even files a user edited since.
 
 :func:`run_minimum_cameras` runs one optimization per camera count, from one,
 until a count reaches a target, sharing one visibility library.
@@ -45,7 +46,6 @@ from pymoo.operators.mutation.pm import PM
 from pymoo.termination import get_termination
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
-from drake_occl.atomic_files import write_atomic
 from drake_occl.camera_visibility import DEFAULT_LIBRARY_BYTES
 from drake_occl.errors import InputError
 from drake_occl.evaluation import LayoutEvaluator
@@ -71,6 +71,7 @@ from drake_occl.run_folder import (
     CHECKPOINT_FILE,
     RunFolder,
     RunLock,
+    check_run_folder,
     restore_checkpoint,
     run_identity,
 )
@@ -154,11 +155,19 @@ def run_optimization(settings, progress=print, session=None):
                                                   [path for path, _ in manual]))
     with folder.lock:
         checkpoint = folder.start(settings.resume)
+        changed = folder.changed_since_finished()
         if (checkpoint is not None and checkpoint.generations_done >= config["generations"]
-                and folder.finished()):
+                and changed is not None):
+            if "pareto.json" in changed:  # what the summary is read from
+                raise InputError(folder.path / "pareto.json", None, "was changed or removed "
+                                 "since the run finished, and a finished run is never written "
+                                 "again: restore it, or run again in another folder")
             progress(f"{folder.path}: the run finished after {checkpoint.generations_done} "
-                     "generations; nothing to do")
+                     "generations; nothing to do" + (
+                         f" ({', '.join(changed)} changed since, left as they are)"
+                         if changed else ""))
             return json.loads((folder.path / "pareto.json").read_text())
+        folder.check_writable()
         return _run(settings, progress, session, scenario, config, manual, folder, checkpoint)
 
 
@@ -186,13 +195,19 @@ def _run(settings, progress, session, scenario, config, manual, folder, checkpoi
             algorithm.setup(problem, termination=termination, seed=config["seed"])
             history = restore_checkpoint(algorithm, checkpoint)
         library = session.evaluator.library
-        started = time.monotonic()
-        done_before = len(history)
+        started, done_before = time.monotonic(), len(history)
+        # A resumed run's elapsed time and cameras rendered go on from its checkpoint's
+        # (the cameras it needs are rendered again, and counted).
+        elapsed_before = history[-1]["elapsed_s"] if history else 0.0
+        rendered_before = history[-1]["cameras_rendered"] if history else 0
+        rendered = library.misses if history else 0
         while algorithm.has_next():
             algorithm.next()
             _densify(problem, algorithm, config, len(history) + 1, progress)
-            history.append(_history_row(algorithm, problem, len(history) + 1,
-                                        time.monotonic() - started, library))
+            history.append(_history_row(
+                algorithm, problem, len(history) + 1,
+                elapsed_before + time.monotonic() - started,
+                rendered_before + library.misses - rendered))
             folder.save(algorithm, history, extra={"library": algorithm.repair.cameras})
             progress(_progress_line(history, config["generations"], done_before,
                                     time.monotonic() - started, problem.objective_names))
@@ -365,13 +380,13 @@ def _given(value, default):
     return default if value is None else value
 
 
-def _history_row(algorithm, problem, generation, elapsed, library):
+def _history_row(algorithm, problem, generation, elapsed, rendered):
     # algorithm.opt: the feasible non-dominated solutions (the least infeasible if none).
     feasible = [ind for ind in algorithm.opt if ind.feas]
     F = np.array([ind.F for ind in feasible]).reshape(-1, problem.n_obj)
     row = {"generation": generation, "evaluations": algorithm.evaluator.n_eval,
            "elapsed_s": round(elapsed, 3), "feasible_front": len(feasible),
-           "cameras_rendered": library.misses}
+           "cameras_rendered": rendered}
     for k, name in enumerate(problem.objective_names):
         row[f"best_{name}_pct"] = float(F[:, k].min()) if len(F) else float("nan")
     row["hypervolume"] = float(HV(ref_point=np.full(problem.n_obj, 100.0))(F)) if len(F) else 0.0
@@ -496,6 +511,9 @@ def run_minimum_cameras(settings, target_pct, max_cameras, progress=print):
     out = Path(settings.out)
     scenario = load_scenario(filename=settings.scenario, voxel_size=settings.voxel_size,
                              max_voxels=settings.max_voxels)
+    summary_folder = RunFolder(out, {"target_uncovered_pct": target_pct})
+    check_run_folder(out)
+    summary_folder.check_writable()  # its pareto.json and selected.yaml, up front
     lock = RunLock(out).acquire()
     session = OptimizationSession(scenario, settings.scenario, settings.voxel_size,
                                   settings.workers, settings.dask, int(settings.library_mb * 2**20))
@@ -522,11 +540,13 @@ def run_minimum_cameras(settings, target_pct, max_cameras, progress=print):
         lock.release()
     summary = {"target_uncovered_pct": target_pct, "max_cameras": max_cameras,
                "cameras_needed": found[0] if found else None, "counts": counts}
+    files = {}
     if found:
         cameras, pareto, best = found
         summary = {**pareto, **summary, "selected_file": counts[-1]["file"]}
-        write_atomic(out / "selected.yaml", (out / counts[-1]["file"]).read_text())
-    write_atomic(out / "pareto.json", json.dumps(summary, indent=1))
+        files["selected.yaml"] = (out / counts[-1]["file"]).read_text()
+    files["pareto.json"] = json.dumps(summary, indent=1)
+    summary_folder.publish(files)
     return summary
 
 

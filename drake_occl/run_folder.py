@@ -17,39 +17,55 @@ checkpoint that is data (never code), and results that appear all at once.
   numpy Generator and the run's history. Restored into a freshly set-up
   algorithm, the run continues exactly as if never interrupted.
 - :func:`publish_results` / :func:`finished_results`: the result files are
-  staged in a hidden folder and moved in with ``pareto.json`` last, then a
-  manifest (``DIR/.finished.json``: the identity and each file's SHA-256) marks
-  the run finished. A crash while writing leaves no ``pareto.json`` that points
-  at missing files; a finished run is recognised byte for byte, so that
-  ``--resume`` of it can report it and change nothing.
+  published together (atomic_files.publish_files: staged, ``pareto.json``
+  removed first and moved in last) with a manifest (``DIR/.optimize.json``: the
+  identity and each file's SHA-256) that marks the run finished. A crash while
+  writing leaves no ``pareto.json`` that points at missing files; a file the
+  manifest does not record (a user's ``solutions/important.yaml``) is never
+  replaced nor deleted; ``--resume`` of a finished run reports it and changes
+  nothing, even when a user edited its files since.
+- :func:`check_run_folder`: a symbolic link or a special file where a run
+  writes (``.lock`` included) is refused up front; the lock is opened without
+  following links.
 
 :class:`RunFolder` puts these together as a run loop uses them.
 """
 
 import dataclasses
 import datetime
+import errno
 import fcntl
 import hashlib
 import io
 import json
 import os
-import shutil
+import re
 import socket
-import tempfile
+import stat
 import time
 from pathlib import Path
 
 import numpy as np
 from pymoo.core.population import Population
 
-from drake_occl.atomic_files import write_atomic
+from drake_occl.atomic_files import (
+    check_own_files,
+    own_files,
+    publish_files,
+    read_manifest,
+    write_atomic,
+)
 from drake_occl.errors import InputError
 from drake_occl.scenario_bundle import scenario_files
 
 LOCK_FILE = ".lock"
 CHECKPOINT_FILE = "checkpoint.npz"
-FINISHED_FILE = ".finished.json"
+MANIFEST_FILE = ".optimize.json"
 PARETO_FILE = "pareto.json"
+# The result files besides solutions/NNN.yaml, and the manifest's writer.
+RESULT_FILES = (PARETO_FILE, "selected.yaml", "history.csv", "pareto.png", "convergence.png")
+SOLUTION = re.compile(r"solutions/\d{3,}\.yaml")
+WRITER = "drake-occl optimize"
 CHECKPOINT_FORMAT = "drake-occl checkpoint 1"
 # The population's arrays pymoo keeps per individual (the rest is in ``data``).
 _ARRAYS = ("X", "F", "G", "H", "CV")
@@ -82,7 +98,7 @@ class RunLock:
         self._made_folder = not self.folder.exists()
         self.folder.mkdir(parents=True, exist_ok=True)
         while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = self._open()
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -101,6 +117,7 @@ class RunLock:
                 break
             os.close(fd)
         os.ftruncate(fd, 0)
+        os.lseek(fd, 0, os.SEEK_SET)
         os.write(fd, json.dumps({
             "pid": os.getpid(), "host": socket.gethostname(),
             "started": datetime.datetime.now(datetime.timezone.utc).strftime(
@@ -108,6 +125,24 @@ class RunLock:
         self._fd = fd
         _HELD[key] = [fd, 1]
         return self
+
+    def _open(self):
+        """The lock file opened (created when absent) without following a link:
+        a planted link or a FIFO is refused, never written through."""
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK,
+                         0o644)
+        except OSError as error:
+            if error.errno != errno.ELOOP:
+                raise
+            raise InputError(self.path, None, f"is a symbolic link (to "
+                             f"'{os.readlink(self.path)}'); a run's lock is never written "
+                             "through a link: remove it or choose another folder") from None
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            raise InputError(self.path, None, "is not a regular file; remove it or choose "
+                             "another folder")
+        return fd
 
     def release(self):
         key = str(self.folder.resolve())
@@ -117,7 +152,11 @@ class RunLock:
                 self._fd = None
                 return
             del _HELD[key]
-            self.path.unlink(missing_ok=True)
+            try:  # our lock file, not what may have been put in its place since
+                if os.lstat(self.path).st_ino == os.fstat(self._fd).st_ino:
+                    self.path.unlink()
+            except FileNotFoundError:
+                pass
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)
             self._fd = None
@@ -304,57 +343,57 @@ def publish_results(folder, files, identity):
     """Writes a finished run's result files so that they appear together.
 
     ``files``: relative path (``pareto.json``, ``solutions/000.yaml``, ...) ->
-    str or bytes. Every file is written into a staging folder inside ``folder``;
-    then the old ``pareto.json`` and manifest are removed, the old
-    ``solutions/`` replaced, the other files moved in, ``pareto.json`` last, and
-    the manifest written: at any instant ``pareto.json`` is either absent or
-    complete with every file it names. Raises OSError when a file vanished
-    while it was written (``solutions/`` deleted meanwhile), after removing
-    ``pareto.json`` again.
+    str or bytes, published by atomic_files.publish_files with ``pareto.json``
+    last and the manifest recording ``identity``: at any instant ``pareto.json``
+    is either absent or complete with every file it names. Raises InputError
+    before writing anything when a file to write is not the run's own (a user's
+    file, a link), OSError when a file vanished while it was written.
     """
-    folder = Path(folder)
-    staging = Path(tempfile.mkdtemp(dir=folder, prefix=".results."))
-    try:
-        for name, data in files.items():
-            write_atomic(staging / name, data)
-        (folder / FINISHED_FILE).unlink(missing_ok=True)
-        (folder / PARETO_FILE).unlink(missing_ok=True)
-        tops = sorted({Path(name).parts[0] for name in files} - {PARETO_FILE})
-        for top in tops:
-            if (staging / top).is_dir():
-                if (folder / top).exists():
-                    old = staging / f".old.{top}"
-                    os.replace(folder / top, old)
-                    shutil.rmtree(old)
-            os.replace(staging / top, folder / top)
-        if PARETO_FILE in files:
-            os.replace(staging / PARETO_FILE, folder / PARETO_FILE)
-        missing = [name for name in files if not (folder / name).is_file()]
-        if missing:
-            (folder / PARETO_FILE).unlink(missing_ok=True)
-            raise FileNotFoundError(f"{folder}: {', '.join(missing)} vanished while the results "
-                                    "were written; run again with --resume to write them")
-        manifest = {"identity": identity,
-                    "files": {name: _sha256((folder / name).read_bytes()) for name in files}}
-        write_atomic(folder / FINISHED_FILE, json.dumps(manifest, indent=1))
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+    publish_files(folder, files, MANIFEST_FILE, WRITER, last=(PARETO_FILE,),
+                  record={"identity": identity})
+
+
+def finished_manifest(folder, identity) -> dict | None:
+    """The manifest of a finished run with this identity, whatever became of its
+    files since, or None (no finished run, or another run's)."""
+    manifest = read_manifest(folder, MANIFEST_FILE)
+    if not manifest.get("complete") or manifest.get("identity") != json.loads(
+            json.dumps(identity)):
+        return None
+    return manifest
 
 
 def finished_results(folder, identity) -> dict | None:
     """The manifest of a finished run with this identity whose files are all there
     as written (SHA-256), or None (no finished run, another run, or files changed)."""
-    path = Path(folder) / FINISHED_FILE
-    try:
-        manifest = json.loads(path.read_text())
-        if manifest["identity"] != json.loads(json.dumps(identity)):
-            return None
-        for name, digest in manifest["files"].items():
-            if _sha256((Path(folder) / name).read_bytes()) != digest:
-                return None
-    except (OSError, ValueError, KeyError, TypeError):
+    manifest = finished_manifest(folder, identity)
+    if manifest is None or own_files(folder, MANIFEST_FILE) != manifest["files"]:
         return None
     return manifest
+
+
+def check_run_folder(folder):
+    """Refuses (InputError) a run folder with a symbolic link or a special file
+    where a run writes: its lock, checkpoint, manifest, results and solutions."""
+    check_own_files(folder, [], MANIFEST_FILE, WRITER, unrecorded=[
+        LOCK_FILE, CHECKPOINT_FILE, MANIFEST_FILE, *RESULT_FILES, "solutions/000.yaml",
+        *_solution_names(folder)])
+
+
+def _solution_names(folder) -> list:
+    """``solutions/NNN.yaml`` names in ``folder`` now (a user's other files there
+    are none of the run's)."""
+    solutions = Path(folder) / "solutions"
+    if solutions.is_symlink() or not solutions.is_dir():
+        return []
+    return [f"solutions/{p.name}" for p in sorted(solutions.iterdir())
+            if SOLUTION.fullmatch(f"solutions/{p.name}")]
+
+
+def _result_names(folder) -> list:
+    """The result files a run would replace that are in ``folder`` now."""
+    return [*(name for name in RESULT_FILES if os.path.lexists(Path(folder) / name)),
+            *_solution_names(folder)]
 
 
 class RunFolder:
@@ -364,9 +403,10 @@ class RunFolder:
 
         folder = RunFolder(out, run_identity(scenario_path, settings))
         with folder.lock:
-            if settings.resume and folder.finished():
-                ...  # report the finished run, change nothing, exit 0
             checkpoint = folder.start(settings.resume)  # None: a new run
+            if checkpoint is finished and folder.changed_since_finished() is not None:
+                ...  # report the finished run, change nothing, exit 0
+            folder.check_writable()  # no user's file where the results go
             ...  # set up the algorithm; restore_checkpoint(algorithm, checkpoint)
             while algorithm.has_next():
                 algorithm.next()
@@ -375,7 +415,7 @@ class RunFolder:
     """
 
     # The files that mark a folder as holding a run.
-    RUN_FILES = (CHECKPOINT_FILE, PARETO_FILE, FINISHED_FILE, "history.csv", "selected.yaml")
+    RUN_FILES = (CHECKPOINT_FILE, PARETO_FILE, MANIFEST_FILE, "history.csv", "selected.yaml")
 
     def __init__(self, path, identity):
         self.path = Path(path)
@@ -386,9 +426,25 @@ class RunFolder:
         """The manifest of this run when it finished and its files are unchanged."""
         return finished_results(self.path, self.identity)
 
+    def changed_since_finished(self) -> list | None:
+        """When this run finished: the names of its result files changed or removed
+        since (a user's annotations), else None."""
+        manifest = finished_manifest(self.path, self.identity)
+        if manifest is None:
+            return None
+        ours = own_files(self.path, MANIFEST_FILE)
+        return [name for name, digest in manifest["files"].items() if ours.get(name) != digest]
+
+    def check_writable(self):
+        """Refuses (InputError) up front, before the work, a folder holding result
+        files this run would replace and did not write (or that changed since)."""
+        check_own_files(self.path, _result_names(self.path), MANIFEST_FILE, WRITER)
+
     def start(self, resume) -> Checkpoint | None:
         """The checkpoint to resume from (checked to be this run's), or None for a
-        new run in a folder that holds no run. Raises InputError otherwise."""
+        new run in a folder that holds no run. Raises InputError otherwise, and for
+        a link or special file where the run writes."""
+        check_run_folder(self.path)
         if not resume:
             taken = [name for name in self.RUN_FILES if (self.path / name).exists()]
             if taken:

@@ -120,7 +120,7 @@ def snapshot(folder):
 
 
 def test_resuming_a_finished_run_changes_nothing_and_an_edited_scenario_is_refused(
-        small_cell, tmp_path, capsys):
+        small_cell, tmp_path, capsys, monkeypatch):
     out = tmp_path / "quick"
     quick = dict(generations=2, population=4, candidates=12, densify_cameras=0,
                  refine_cameras=0)
@@ -139,9 +139,22 @@ def test_resuming_a_finished_run_changes_nothing_and_an_edited_scenario_is_refus
     assert "the run finished after 2 generations; nothing to do" in capsys.readouterr().err
     assert snapshot(out) == before
     # Killed while it wrote its results: resuming writes them, runs no generation 3 of 2.
-    (out / "pareto.json").unlink()
+    import os
+    real_replace = os.replace
+
+    def killed_at_pareto(src, dst):  # as pareto.json moves into the run folder
+        if Path(dst) == killed / "pareto.json":
+            raise KeyboardInterrupt
+        real_replace(src, dst)
+    killed = tmp_path / "killed"
+    monkeypatch.setattr(os, "replace", killed_at_pareto)
+    with pytest.raises(KeyboardInterrupt):
+        run_optimization(OptimizationSettings(str(small_cell), str(killed), **quick),
+                         progress=lambda line: None)
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert not (killed / "pareto.json").exists() and (killed / "selected.yaml").exists()
     lines = []
-    resumed = run_optimization(OptimizationSettings(str(small_cell), str(out), resume=True,
+    resumed = run_optimization(OptimizationSettings(str(small_cell), str(killed), resume=True,
                                                     **quick), progress=lines.append)
     assert front(resumed) == front(finished)
     assert not [line for line in lines if line.startswith("generation")]

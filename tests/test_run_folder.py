@@ -3,9 +3,11 @@ that appear all at once."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +25,7 @@ from drake_occl.run_folder import (
     RunFolder,
     RunLock,
     check_identity,
+    check_run_folder,
     finished_results,
     load_checkpoint,
     publish_results,
@@ -175,45 +178,103 @@ def referenced_files_exist(folder):
         (folder / s["file"]).is_file() for s in json.loads(pareto.read_text())["solutions"])
 
 
-def test_results_appear_together_and_a_finished_run_is_recognised(tmp_path):
+def snapshot(folder):
+    """Every entry under ``folder``: a file's bytes, a link's target."""
+    return {p: (os.readlink(p) if p.is_symlink() else p.read_bytes() if p.is_file() else None)
+            for p in sorted(Path(folder).rglob("*"))}
+
+
+def test_results_appear_together_and_files_not_ours_are_kept_or_refused(tmp_path):
     (tmp_path / "solutions").mkdir()
-    (tmp_path / "solutions" / "007.yaml").write_text("stale\n")
+    (tmp_path / "solutions" / "important.yaml").write_text("mine\n")
+    (tmp_path / "notes.txt").write_text("mine too\n")
     publish_results(tmp_path, RESULTS, {"run": 1})
-    assert sorted(p.name for p in (tmp_path / "solutions").iterdir()) == ["000.yaml", "001.yaml"]
+    assert sorted(p.name for p in (tmp_path / "solutions").iterdir()) == [
+        "000.yaml", "001.yaml", "important.yaml"]
     assert (tmp_path / "pareto.png").read_bytes() == b"\x89PNG..."
+    assert (tmp_path / "notes.txt").read_text() == "mine too\n"
     assert finished_results(tmp_path, {"run": 1})["files"].keys() == RESULTS.keys()
     assert finished_results(tmp_path, {"run": 2}) is None
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".results.")]
-    (tmp_path / "solutions" / "001.yaml").unlink()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".staging.")]
+    # A later publish of fewer solutions removes the run's own stale one, not the user's.
+    fewer = {name: data for name, data in RESULTS.items() if name != "solutions/001.yaml"}
+    publish_results(tmp_path, fewer, {"run": 1})
+    assert sorted(p.name for p in (tmp_path / "solutions").iterdir()) == [
+        "000.yaml", "important.yaml"]
+    # A result file the user changed is never replaced: refused before anything is written.
+    (tmp_path / "selected.yaml").write_text("cameras: []  # checked on site\n")
     assert finished_results(tmp_path, {"run": 1}) is None
+    before = snapshot(tmp_path)
+    with pytest.raises(InputError, match=r"holds selected.yaml, not written by drake-occl "
+                       r"optimize \(or changed since\)"):
+        publish_results(tmp_path, RESULTS, {"run": 1})
+    assert snapshot(tmp_path) == before
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "pareto.png").write_bytes(b"a user's picture")
+    with pytest.raises(InputError, match="holds pareto.png, not written by"):
+        publish_results(other, RESULTS, {"run": 1})
+    assert [p.name for p in other.iterdir()] == ["pareto.png"]
+
+
+def test_links_where_a_run_writes_are_refused_and_nothing_outside_is_written(tmp_path):
+    outside = tmp_path / "outside"
+    (outside / "solutions").mkdir(parents=True)
+    (outside / "solutions" / "keep.yaml").write_text("elsewhere\n")
+    (outside / "file").write_text("a file elsewhere\n")
+    run = tmp_path / "run"
+    for name, target in (("solutions", outside / "solutions"), (LOCK_FILE, outside / "file"),
+                         (LOCK_FILE, outside / "dangling"), ("pareto.json", outside / "file"),
+                         ("solutions/000.yaml", outside / "file")):
+        shutil.rmtree(run, ignore_errors=True)
+        (run / "solutions").mkdir(parents=True)
+        if name == "solutions":
+            (run / "solutions").rmdir()
+        (run / name).symlink_to(target)
+        before = snapshot(tmp_path)
+        writes = (lambda: RunLock(run).acquire()) if name == LOCK_FILE else (
+            lambda: publish_results(run, RESULTS, {"run": 1}))
+        for attempt in (lambda: check_run_folder(run), writes):
+            with pytest.raises(InputError, match=f"{run / name}: is a symbolic link "
+                               f"\\(to '{target}'\\)"):
+                attempt()
+            assert snapshot(tmp_path) == before, name
+        assert not (outside / "dangling").exists()
+    os.mkfifo(run / LOCK_FILE)
+    with pytest.raises(InputError, match="is a FIFO, not a file"):
+        check_run_folder(run)
+    with pytest.raises(InputError, match="is not a regular file"):
+        RunLock(run).acquire()
 
 
 def test_a_crash_while_publishing_never_leaves_pareto_pointing_at_missing_files(
         tmp_path, monkeypatch):
-    import drake_occl.run_folder as run_folder
     publish_results(tmp_path, RESULTS, {"run": 1})
     real_replace = os.replace
 
-    def moves_in(dst, name):  # a file or folder moving into the run folder itself
-        return os.path.dirname(dst) == str(tmp_path) and os.path.basename(dst) == name
-    for failing in ("solutions", "selected.yaml", "pareto.json"):
+    def moves_in(dst, name):  # a file moving into the run folder itself
+        return Path(dst) == tmp_path / name
+    for failing in ("solutions/001.yaml", "selected.yaml", "pareto.json"):
         def replace(src, dst, failing=failing):
             if moves_in(dst, failing):
                 raise KeyboardInterrupt  # the crash, just before this file moves in
             real_replace(src, dst)
-        monkeypatch.setattr(run_folder.os, "replace", replace)
+        monkeypatch.setattr(os, "replace", replace)
         with pytest.raises(KeyboardInterrupt):
             publish_results(tmp_path, RESULTS, {"run": 2})
-        monkeypatch.setattr(run_folder.os, "replace", real_replace)
+        monkeypatch.setattr(os, "replace", real_replace)
         assert referenced_files_exist(tmp_path)
         assert finished_results(tmp_path, {"run": 1}) is None  # not finished any more
+        # The files the crashed publish moved in are known as the run's: published again.
+        publish_results(tmp_path, RESULTS, {"run": 2})
+        assert finished_results(tmp_path, {"run": 2}) is not None
 
     def replace_then_delete(src, dst):  # a user deletes solutions/ while pareto.json moves in
         real_replace(src, dst)
         if moves_in(dst, "pareto.json"):
             for path in (tmp_path / "solutions").iterdir():
                 path.unlink()
-    monkeypatch.setattr(run_folder.os, "replace", replace_then_delete)
+    monkeypatch.setattr(os, "replace", replace_then_delete)
     with pytest.raises(FileNotFoundError, match="vanished while the results were written"):
         publish_results(tmp_path, RESULTS, {"run": 3})
     assert not (tmp_path / "pareto.json").exists() and referenced_files_exist(tmp_path)
