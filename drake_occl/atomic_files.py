@@ -132,7 +132,7 @@ def _named(error, path):
     if error.errno in _FULL:
         return OSError(error.errno, "no space left on the device (the disk is full); free some "
                        "space and run again", str(path))
-    return OSError(error.errno, error.strerror, str(path)) if error.filename is None else error
+    return OSError(error.errno, error.strerror, str(path))
 
 
 def _kind(mode) -> str:
@@ -292,7 +292,10 @@ def publish_files(folder, files, manifest, writer, last=(), record=None):
     staging = Path(tempfile.mkdtemp(dir=folder, prefix=".staging."))
     try:
         for name, data in files.items():
-            write_atomic(staging / name, data)
+            try:
+                write_atomic(staging / name, data)
+            except OSError as error:  # named as the file it would have become
+                raise _named(error, folder / name) from None
         digests = {name: _sha256(staging / name) for name in files}
         write_atomic(folder / manifest, json.dumps(
             {**(record or {}), "complete": False, "files": digests, "previous": ours}, indent=1))

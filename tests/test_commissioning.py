@@ -1,8 +1,10 @@
 """drake-occl commission: the page and report.json for mounting the cameras."""
 
 import base64
+import errno
 import io
 import json
+import os
 import re
 
 import numpy as np
@@ -88,3 +90,52 @@ def test_commission_refuses_bad_input(write_cell, cell_yaml, tmp_path, capsys):
         assert main(["commission", str(scenario), "--layout", str(layout), *map(str, args)]) == 2
         err = capsys.readouterr().err
         assert words in err and len(err.strip().splitlines()) == 1
+
+
+def snapshot(folder):
+    return {p: (os.readlink(p) if p.is_symlink() else p.read_bytes() if p.is_file() else None)
+            for p in sorted(folder.rglob("*"))}
+
+
+def test_commission_never_replaces_a_user_s_file_and_a_full_disk_publishes_nothing(
+        write_cell, cell_yaml, tmp_path, capsys, monkeypatch):
+    scenario = write_cell(cell_yaml())
+    layout = tmp_path / "layout.yaml"
+    layout.write_text(LAYOUT)
+    out = tmp_path / "commissioning"
+    command = ["commission", str(scenario), "--layout", str(layout), "--out", str(out),
+               "--samples", "2"]
+    outside = tmp_path / "outside.json"
+    outside.write_text("{}\n")
+    out.mkdir()
+    for name, plant in (("index.html", lambda p: p.write_text("<p>my page</p>")),
+                        ("report.json", lambda p: p.symlink_to(outside))):
+        plant(out / name)
+        before = snapshot(tmp_path)
+        with monkeypatch.context() as patch:  # refused before any evaluation
+            patch.setattr("drake_occl.evaluation.LayoutEvaluator.__init__", None)
+            assert main(command) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and (
+            "holds index.html, not written by drake-occl commission" in err if
+            name == "index.html" else f"report.json: is a symbolic link (to '{outside}')" in err)
+        assert snapshot(tmp_path) == before
+        (out / name).unlink()
+
+    assert main(command) == 0
+    capsys.readouterr()
+    before = snapshot(out)
+    real_write = os.write
+
+    def disk_full_at_the_page(fd, data):
+        if ".index.html." in os.readlink(f"/proc/self/fd/{fd}"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(fd, data)
+    monkeypatch.setattr(os, "write", disk_full_at_the_page)
+    assert main(command) == 2
+    monkeypatch.setattr(os, "write", real_write)
+    (line,) = [line for line in capsys.readouterr().err.splitlines()
+               if not line.startswith("meshcat: ")]
+    assert "[Errno 28] no space left on the device (the disk is full)" in line
+    assert line.endswith(f"'{out / 'index.html'}'")
+    assert snapshot(out) == before  # the last report whole, no staging left behind

@@ -1,6 +1,9 @@
 """Run folders: the lock, the run's identity, checkpoints that are data, and results
 that appear all at once."""
 
+import csv
+import dataclasses
+import io
 import json
 import os
 import shutil
@@ -18,6 +21,7 @@ from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
 from pymoo.termination import get_termination
 
+from drake_occl.cli import main
 from drake_occl.errors import InputError
 from drake_occl.run_folder import (
     CHECKPOINT_FILE,
@@ -307,3 +311,62 @@ def test_this_process_may_take_its_own_lock_again(tmp_path):
             pass
         assert outer.path.exists()  # still held by the outer lock
     assert not (tmp_path / LOCK_FILE).exists()
+
+
+QUICK = ["--population", "4", "--candidates", "12", "--densify-cameras", "0",
+         "--refine-cameras", "0"]
+
+
+def test_optimize_keeps_a_user_s_files_and_a_finished_run_resumed_changes_nothing(
+        write_cell, optimization_cell_yaml, tmp_path, capsys):
+    cell, out = write_cell(optimization_cell_yaml()), tmp_path / "run"
+    (out / "solutions").mkdir(parents=True)
+    (out / "solutions" / "important.yaml").write_text("cameras: []  # mine\n")
+    (out / "notes.txt").write_text("mine too\n")
+    optimize = ["optimize", str(cell), "--out", str(out), "--generations", "2", *QUICK]
+    assert main(optimize) == 0
+    assert (out / "solutions" / "important.yaml").read_text() == "cameras: []  # mine\n"
+    assert (out / "notes.txt").read_text() == "mine too\n"
+    assert (out / "solutions" / "000.yaml").is_file()
+    capsys.readouterr()
+    (out / "selected.yaml").write_text((out / "selected.yaml").read_text() + "# mounted\n")
+    before = snapshot(out)
+    assert main([*optimize, "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the run finished after 2 generations; nothing to do " \
+        "(selected.yaml changed since, left as they are)" in err
+    assert snapshot(out) == before
+    # Going on for more generations would replace the annotated file: refused up front.
+    assert main([*optimize[:-len(QUICK) - 2], "--generations", "3", *QUICK, "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "holds selected.yaml, not written by drake-occl optimize (or changed since)" in err
+    assert snapshot(out) == before
+
+
+def test_a_resumed_run_s_history_goes_on_from_its_checkpoint(
+        write_cell, optimization_cell_yaml, tmp_path, monkeypatch):
+    import time
+
+    from drake_occl.optimization import OptimizationSettings, run_optimization
+    cell, out = write_cell(optimization_cell_yaml()), tmp_path / "cut"
+    settings = OptimizationSettings(str(cell), str(out), generations=3, population=4,
+                                    candidates=12, densify_cameras=0, refine_cameras=0)
+    offset, real_monotonic = [0.0], time.monotonic
+    monkeypatch.setattr(time, "monotonic", lambda: real_monotonic() + offset[0])
+
+    def slow_then_killed(line):
+        if line.startswith("generation 1/"):
+            offset[0] += 1000.0  # the second generation takes 1000 s
+        if line.startswith("generation 2/"):
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        run_optimization(settings, progress=slow_then_killed)
+    saved = load_checkpoint(out).history
+    assert saved[1]["elapsed_s"] >= 1000 and saved[1]["cameras_rendered"] == 12
+    run_optimization(dataclasses.replace(settings, resume=True), progress=lambda line: None)
+    rows = list(csv.DictReader(io.StringIO((out / "history.csv").read_text())))
+    assert [int(r["generation"]) for r in rows] == [1, 2, 3]
+    assert [float(r["elapsed_s"]) for r in rows[:2]] == [r["elapsed_s"] for r in saved]
+    assert float(rows[2]["elapsed_s"]) > saved[1]["elapsed_s"]
+    # The 12 candidates before, and the cameras the resumed run rendered again after.
+    assert int(rows[2]["cameras_rendered"]) > 12
