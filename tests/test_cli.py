@@ -116,3 +116,36 @@ def test_missing_files_and_bad_options_from_the_shell(tmp_path):
         assert result.returncode == 2, result.stderr
         assert words in result.stderr and "Traceback" not in result.stderr
         assert result.stdout == ""
+
+
+def test_outputs_stream_into_a_fifo_and_a_link_elsewhere_is_never_replaced(tmp_path, capsys):
+    import os
+    import stat
+    import threading
+
+    from tests.cells import LAYOUT as ONE_CAMERA
+    from tests.cells import PLAN, SCENARIO
+    files = {name: tmp_path / f"{name}.yaml" for name in ("scenario", "layout", "plan")}
+    for path, text in zip(files.values(), (SCENARIO, ONE_CAMERA, PLAN)):
+        path.write_text(text)
+    simulate = ["simulate", str(files["scenario"]), "--layout", str(files["layout"]),
+                "--plan", str(files["plan"])]
+    fifo, elsewhere = tmp_path / "events.fifo", tmp_path / "elsewhere.jsonl"
+    os.mkfifo(fifo)
+    elsewhere.write_text("theirs\n")
+    (tmp_path / "link").symlink_to(elsewhere)
+    for option, command in (("--events", simulate), ("--html", simulate),
+                            ("--map", ["detect", *simulate[1:4]])):
+        assert main([*command, option, str(tmp_path / "link")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"is a symbolic link (to '{elsewhere}')" in err
+    assert elsewhere.read_text() == "theirs\n" and (tmp_path / "link").is_symlink()
+
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
+    reader.start()
+    assert main([*simulate, "--events", str(fifo)]) == 1  # the plan's motion warns
+    reader.join(10)
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    (line,) = got[0].splitlines()
+    assert json.loads(line)["decision"] == "warn"

@@ -9,10 +9,19 @@ stop soon after loading: ``optimize`` into the existing results folder (refused,
 as it holds a run), and ``detect`` / ``simulate`` with ``--max-voxels 1`` (the
 layout and plan load first; a valid one then stops at the voxel budget). The
 slow test runs ``detect`` and ``simulate`` to their end on what loads.
+
+A second generator plants links in an ``--out`` folder (links to files and
+folders outside, dangling links, FIFOs) at the names ``optimize`` and
+``commission`` write (``.lock`` included) and at others, and runs them into it:
+each ends in exit 0, 1 or 2 with one line, nothing outside the folder is
+written, and no file that was there is changed (the slow test runs the
+commands to their end).
 """
 
+import os
 import random
 import re
+import stat
 from pathlib import Path
 
 import pytest
@@ -116,3 +125,89 @@ def test_mutated_files_end_in_0_1_or_2_and_leave_results_alone(tmp_path, results
 def test_mutations_through_whole_commands(tmp_path, results, capsys):
     statuses = run_mutations(600, 1, tmp_path, results, capsys, whole=True)
     assert statuses.get(0, 0) > 0  # some mutations leave valid files, which run to the end
+
+
+# The names the two commands write into --out, and two neither writes.
+OUT_NAMES = {"optimize": [".lock", "checkpoint.npz", ".optimize.json", "pareto.json",
+                          "selected.yaml", "history.csv", "pareto.png", "solutions",
+                          "solutions/000.yaml", "notes.txt", "data"],
+             "commission": [".commission.json", "index.html", "report.json", "scene.html",
+                            "notes.txt", "data"]}
+PLANTS = ("link to a file", "link to a folder", "dangling link", "fifo")
+
+
+def entries(folder):
+    """Every entry under ``folder``: a link's target, a FIFO, a file's bytes."""
+    found = {}
+    for path in sorted(Path(folder).rglob("*")):
+        mode = os.lstat(path).st_mode
+        found[path] = (("link", os.readlink(path)) if stat.S_ISLNK(mode) else
+                       "fifo" if stat.S_ISFIFO(mode) else
+                       path.read_bytes() if stat.S_ISREG(mode) else "folder")
+    return found
+
+
+def plant(out, name, kind, outside):
+    path = out / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if kind == "fifo":
+        os.mkfifo(path)
+    else:
+        path.symlink_to({"link to a file": outside / "file", "link to a folder": outside / "dir",
+                         "dangling link": outside / "nothing"}[kind])
+
+
+def run_links_in_out(count, seed, tmp_path, capsys, whole=False):
+    """Runs ``count`` commands into --out folders with one to three planted
+    entries; ``whole``: without a voxel budget, so that what is not refused runs
+    to its end. Returns the count of each exit status."""
+    import shutil
+    rng = random.Random(seed)
+    files = {name: tmp_path / f"{name}.yaml" for name in ("scenario", "layout")}
+    files["scenario"].write_text(SCENARIO)
+    files["layout"].write_text(LAYOUT)
+    outside = tmp_path / "outside"
+    (outside / "dir").mkdir(parents=True)
+    (outside / "dir" / "keep.yaml").write_text("elsewhere\n")
+    (outside / "file").write_text("a file elsewhere\n")
+    outside_before = entries(outside)
+    budget = [] if whole else ["--max-voxels", "1"]
+    commands = {"optimize": ["optimize", str(files["scenario"]), "--candidates", "4",
+                             "--densify-cameras", "0", "--refine-cameras", "0", *budget],
+                "commission": ["commission", str(files["scenario"]), "--layout",
+                               str(files["layout"]), "--samples", "1", *budget]}
+    statuses = {}
+    for k in range(count):
+        command = ("optimize", "commission")[k % 2]
+        out = tmp_path / "out"
+        shutil.rmtree(out, ignore_errors=True)
+        out.mkdir()
+        planted = {}
+        for name in rng.sample(OUT_NAMES[command], rng.randint(1, 3)):
+            if any(name.startswith(f"{other}/") or other.startswith(f"{name}/")
+                   for other in planted):
+                continue  # solutions/000.yaml goes into a real solutions/
+            planted[name] = rng.choice(PLANTS)
+            plant(out, name, planted[name], outside)
+        before = entries(out)
+        status = main([*commands[command], "--out", str(out)])
+        _, err = capsys.readouterr()
+        errors = [line for line in err.splitlines() if line.startswith("drake-occl ")]
+        context = f"{command} into {planted}: stderr {err}"
+        assert status in (0, 1, 2) and "Traceback" not in err, context
+        assert len(errors) == (status == 2) and (whole or err.count("\n") <= 1), context
+        assert entries(outside) == outside_before, context
+        after = entries(out)
+        assert all(after.get(path) == entry for path, entry in before.items()), context
+        statuses[status] = statuses.get(status, 0) + 1
+    return statuses
+
+
+def test_links_in_out_are_never_written_through(tmp_path, capsys):
+    statuses = run_links_in_out(40, 2, tmp_path, capsys)
+    assert set(statuses) == {2}  # refused, or stopped at the voxel budget
+
+
+def test_links_in_out_through_whole_commands(tmp_path, capsys):
+    statuses = run_links_in_out(40, 3, tmp_path, capsys, whole=True)
+    assert statuses.get(0, 0) > 0  # a link at a name neither command writes is left alone
