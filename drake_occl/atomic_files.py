@@ -145,7 +145,7 @@ def _not_a_plain_file(path) -> str | None:
     file), or None when it is absent or a regular file."""
     try:
         mode = os.lstat(path).st_mode
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):
         return None
     if stat.S_ISLNK(mode):
         return f"is a symbolic link (to '{os.readlink(path)}')"
@@ -222,7 +222,7 @@ def _inside_plainly(folder, name) -> bool:
         try:
             if not stat.S_ISDIR(os.lstat(path).st_mode):
                 return False
-        except FileNotFoundError:
+        except (FileNotFoundError, NotADirectoryError):
             return True
     return _not_a_plain_file(path / parts[-1]) is None
 
@@ -260,7 +260,7 @@ def check_own_files(folder, names, manifest, writer, unrecorded=()):
 def _not_a_folder(path) -> str | None:
     try:
         mode = os.lstat(path).st_mode
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):
         return None
     if stat.S_ISDIR(mode):
         return None
