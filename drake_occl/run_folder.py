@@ -374,10 +374,15 @@ def finished_results(folder, identity) -> dict | None:
 
 def check_run_folder(folder):
     """Refuses (InputError) a run folder with a symbolic link or a special file
-    where a run writes: its lock, checkpoint, manifest, results and solutions."""
+    where a run writes: its lock, checkpoint, manifest, results and solutions,
+    and the run folders ``cameras_K`` of a search for the fewest cameras (each
+    checked through its lock: a link there is refused as a step to it)."""
+    folder = Path(folder)
+    names = sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
+    searches = [f"{name}/{LOCK_FILE}" for name in names if re.fullmatch(r"cameras_\d+", name)]
     check_own_files(folder, [], MANIFEST_FILE, WRITER, unrecorded=[
         LOCK_FILE, CHECKPOINT_FILE, MANIFEST_FILE, *RESULT_FILES, "solutions/000.yaml",
-        *_solution_names(folder)])
+        *_solution_names(folder), *searches])
 
 
 def _solution_names(folder) -> list:

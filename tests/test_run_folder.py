@@ -244,6 +244,12 @@ def test_links_where_a_run_writes_are_refused_and_nothing_outside_is_written(tmp
                 attempt()
             assert snapshot(tmp_path) == before, name
         assert not (outside / "dangling").exists()
+    shutil.rmtree(run)
+    run.mkdir()
+    (run / "cameras_2").symlink_to(outside / "solutions")  # a search's run folder
+    with pytest.raises(InputError, match=f"{run / 'cameras_2'}: is a symbolic link"):
+        check_run_folder(run)
+    (run / "cameras_2").unlink()
     os.mkfifo(run / LOCK_FILE)
     with pytest.raises(InputError, match="is a FIFO, not a file"):
         check_run_folder(run)
