@@ -164,7 +164,7 @@ def run_optimization(settings, progress=print, session=None):
                                  "again: restore it, or run again in another folder")
             progress(f"{folder.path}: the run finished after {checkpoint.generations_done} "
                      "generations; nothing to do" + (
-                         f" ({', '.join(changed)} changed since, left as they are)"
+                         f" ({', '.join(changed)} changed since, left as is)"
                          if changed else ""))
             return json.loads((folder.path / "pareto.json").read_text())
         folder.check_writable()

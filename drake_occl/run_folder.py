@@ -117,7 +117,6 @@ class RunLock:
                 break
             os.close(fd)
         os.ftruncate(fd, 0)
-        os.lseek(fd, 0, os.SEEK_SET)
         os.write(fd, json.dumps({
             "pid": os.getpid(), "host": socket.gethostname(),
             "started": datetime.datetime.now(datetime.timezone.utc).strftime(

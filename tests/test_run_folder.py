@@ -340,7 +340,7 @@ def test_optimize_keeps_a_user_s_files_and_a_finished_run_resumed_changes_nothin
     assert main([*optimize, "--resume"]) == 0
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "the run finished after 2 generations; nothing to do " \
-        "(selected.yaml changed since, left as they are)" in err
+        "(selected.yaml changed since, left as is)" in err
     assert snapshot(out) == before
     # Going on for more generations would replace the annotated file: refused up front.
     assert main([*optimize[:-len(QUICK) - 2], "--generations", "3", *QUICK, "--resume"]) == 2
