@@ -204,9 +204,10 @@ def own_files(folder, manifest) -> dict:
             known.setdefault(name, set()).add(digest)
     ours = {}
     for name, digests in known.items():
-        path = folder / name
-        if _inside_plainly(folder, name) and path.is_file() and _sha256(path) in digests:
-            ours[name] = _sha256(path)
+        if _inside_plainly(folder, name) and (folder / name).is_file():
+            digest = _sha256(folder / name)
+            if digest in digests:
+                ours[name] = digest
     return ours
 
 
