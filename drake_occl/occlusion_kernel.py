@@ -11,8 +11,12 @@ Two forms share the depth semantics of :func:`depth_thresholds`:
   voxel (pixel and optical depth) is computed once, each frame only compares.
 
 Optical depths are compared in float32, the precision of Drake's depth images,
-so that both forms give identical labels. The loops are compiled with numba and
-run in parallel over voxel slices.
+rounded up (toward the far side), so that a voxel centre behind a threshold never
+rounds onto it: a tie is resolved toward occluded, and comparing the rounded depth
+equals comparing the exact one. :func:`classify_voxels_numpy` is the same
+Algorithm 1 in plain numpy, with the same float64 operations in the same order
+(no fused multiply-add, no fastmath): the compiled forms must equal it bit for
+bit. The loops are compiled with numba and run in parallel over voxel slices.
 """
 
 import numba
@@ -33,9 +37,10 @@ def depth_thresholds(depth, model, tolerance) -> np.ndarray:
     nothing along that ray counts as covered. Returns (height * width,) float32.
     """
     d = np.asarray(depth, dtype=np.float32).reshape(-1)
+    d64 = d.astype(np.float64)  # ranges compared in float64, as the compiled update does
     with np.errstate(invalid="ignore"):
-        thresholds = np.where(d > model.z_far, np.inf, d + np.float32(tolerance))
-        thresholds = np.where((d >= model.z_near) & ~np.isnan(d), thresholds, -np.inf)
+        thresholds = np.where(d64 > model.z_far, np.inf, d + np.float32(tolerance))
+        thresholds = np.where((d64 >= model.z_near) & ~np.isnan(d), thresholds, -np.inf)
     return thresholds.astype(np.float32)
 
 
@@ -64,30 +69,78 @@ def classify_voxels(grid, model, X_WCs, depths, tolerance) -> np.ndarray:
     return labels
 
 
+def rounded_up_depth(z) -> np.ndarray:
+    """Optical depths ``z`` (float64 array) as float32, rounded toward +inf.
+
+    For a float32 threshold ``t``, ``rounded_up_depth(z) <= t`` exactly when
+    ``z <= t``: rounding never moves a voxel in front of a surface it lies behind.
+    """
+    z32 = z.astype(np.float32)
+    with np.errstate(invalid="ignore"):
+        return np.where(z32 < z, np.nextafter(z32, np.float32(np.inf)), z32)
+
+
+def classify_voxels_numpy(centres, model, X_WCs, depths, tolerance) -> np.ndarray:
+    """Algorithm 1 in plain numpy, one camera at a time over all voxels: the
+    reference :func:`classify_voxels` and :class:`FixedCameraClassifier` equal bit
+    for bit (tests/test_occlusion_kernel.py, tools/bench_detection.py).
+
+    ``centres``: (N, 3) float64; ``depths``: M (height, width) pooled depth
+    matrices. Returns (N,) uint8 labels. Each camera-frame coordinate is summed
+    term by term in :func:`_project_point`'s order, not by a matrix product,
+    whose BLAS kernel may fuse or reorder the operations.
+    """
+    R_CW, p_CW = camera_arrays(X_WCs)
+    x, y, w = centres[:, 0], centres[:, 1], centres[:, 2]
+    seen = np.zeros(len(centres), bool)
+    covered = np.zeros(len(centres), bool)
+    for R, p, depth in zip(R_CW, p_CW, depths):
+        z = R[2, 0] * x + R[2, 1] * y + R[2, 2] * w + p[2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = model.fx * (R[0, 0] * x + R[0, 1] * y + R[0, 2] * w + p[0]) / z + model.cx
+            v = model.fy * (R[1, 0] * x + R[1, 1] * y + R[1, 2] * w + p[1]) / z + model.cy
+        inside = ((z >= model.z_near) & (z <= model.z_far) & (u >= 0.0) & (u < model.width)
+                  & (v >= 0.0) & (v < model.height))
+        pixel = np.where(inside, v.astype(np.int64) * model.width + u.astype(np.int64), 0)
+        thresholds = depth_thresholds(depth, model, tolerance)
+        seen |= inside
+        covered |= inside & (rounded_up_depth(z) <= thresholds[pixel])
+    return np.where(covered, COVERED, np.where(seen, OCCLUDED, OUT_OF_SIGHT)).astype(np.uint8)
+
+
 def project_voxels(grid, model, X_WCs, pixels, depths):
     """Projects every voxel centre into cameras at X_WCs, in place.
 
     ``pixels``: (grid.count, M) int32, the pixel index (-1 outside the frustum);
-    ``depths``: (grid.count, M) float32, the optical depth [m].
+    ``depths``: (grid.count, M) float32, the optical depth [m], rounded up.
     """
     R_CW, p_CW = camera_arrays(X_WCs)
     _project(*grid.axes, R_CW, p_CW, *_intrinsics(model), pixels, depths)
 
 
 @numba.njit(cache=True, boundscheck=False, inline="always")
+def _rounded_up(z):
+    """rounded_up_depth of one float64."""
+    z32 = np.float32(z)
+    if z32 < z:
+        return np.nextafter(z32, np.float32(np.inf))
+    return z32
+
+
+@numba.njit(cache=True, boundscheck=False, inline="always")
 def _project_point(R, p, wx, wy, wz, fx, fy, cx, cy, width, height, z_near, z_far):
-    """(pixel index, -1 outside the frustum; optical depth) of a world point in the
-    camera with rotation R = R_CW and translation p = p_CW."""
+    """(pixel index, -1 outside the frustum; optical depth as float32, rounded up
+    inside it) of a world point in the camera with rotation R = R_CW and translation p = p_CW."""
     z = R[2, 0] * wx + R[2, 1] * wy + R[2, 2] * wz + p[2]
     if z < z_near or z > z_far:
-        return -1, z
+        return -1, np.float32(z)
     u = fx * (R[0, 0] * wx + R[0, 1] * wy + R[0, 2] * wz + p[0]) / z + cx
     if u < 0.0 or u >= width:
-        return -1, z
+        return -1, np.float32(z)
     v = fy * (R[1, 0] * wx + R[1, 1] * wy + R[1, 2] * wz + p[1]) / z + cy
     if v < 0.0 or v >= height:
-        return -1, z
-    return int(v) * width + int(u), z
+        return -1, np.float32(z)
+    return int(v) * width + int(u), _rounded_up(z)
 
 
 @numba.njit(parallel=True, cache=True, boundscheck=False)
@@ -105,7 +158,7 @@ def _classify_fused(xs, ys, zs, R_CW, p_CW, fx, fy, cx, cy, width, height, z_nea
                     if pixel < 0:
                         continue
                     label = OCCLUDED
-                    if np.float32(z) <= thresholds[c, pixel]:
+                    if z <= thresholds[c, pixel]:
                         label = COVERED
                         break
                 labels[base + iz] = label

@@ -1,18 +1,23 @@
 """Algorithm 1 against geometry computed independently of the code under test."""
 
+import functools
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from drake_occl.evaluation import LayoutEvaluator
-from drake_occl.layout import camera_pose_in_world
+from drake_occl.layout import camera_pose_in_world, camera_transform, load_layout
 from drake_occl.occlusion_kernel import (
     COVERED,
     OCCLUDED,
     OUT_OF_SIGHT,
     FixedCameraClassifier,
     classify_voxels,
+    classify_voxels_numpy,
 )
+from drake_occl.scenario import load_scenario
 from drake_occl.voxel_grid import VoxelGrid
 from tests.box_geometry import HALF_FOV_X, frustum_halfspaces, pooled_spread, shadow_bounds
 
@@ -206,3 +211,61 @@ class TestEventDrivenUpdates:
         for pose in evaluator.poses["path"]:
             depths = [evaluator.renderer.depth(X_WC, pose.q) for X_WC in X_WCs]
             np.testing.assert_array_equal(classifier.update(depths), classifier.classify(depths))
+
+
+ROOT = Path(__file__).resolve().parents[1]
+# Every layout the repository ships, with the cell it belongs to.
+SHIPPED_LAYOUTS = [(ROOT / "scenarios" / "three_arm_cell.yaml", path) for path in sorted(
+    [*(ROOT / "scenarios" / "layouts").glob("*.yaml"),
+     *(ROOT / "scenarios" / "layouts" / "paper").glob("*.yaml")])] + [
+    (ROOT / "scenarios" / "mesh_cell" / "cell.yaml", path)
+    for path in sorted((ROOT / "scenarios" / "mesh_cell" / "layouts").glob("*.yaml"))]
+
+
+@functools.cache
+def shipped_evaluator(cell, voxel_size):
+    return LayoutEvaluator(load_scenario(filename=cell, voxel_size=voxel_size))
+
+
+def _layout_cases(voxel_size, *marks):
+    """pytest params of every shipped layout at ``voxel_size``."""
+    return [pytest.param(cell, layout, voxel_size, id=f"{layout.stem}-{voxel_size * 100:g}cm",
+                         marks=marks) for cell, layout in SHIPPED_LAYOUTS]
+
+
+@pytest.mark.parametrize("cell, layout_file, voxel_size",
+                         _layout_cases(0.05) + _layout_cases(0.02, pytest.mark.slow))
+def test_kernels_equal_the_numpy_reference_bit_for_bit(cell, layout_file, voxel_size):
+    """Both compiled forms give the numpy reference's labels on every voxel, in the
+    first pose of every scenario of the layout's cell (docs/design.md, section 4.4)."""
+    evaluator = shipped_evaluator(cell, voxel_size)
+    grid, model, tolerance = evaluator.grid, evaluator.cell.camera_model, evaluator.tolerance
+    X_WCs = [camera_transform(c) for c in load_layout(layout_file).cameras]
+    fixed = FixedCameraClassifier(grid, model, X_WCs, tolerance)
+    centres = grid.centres()
+    for poses in evaluator.poses.values():
+        depths = [evaluator.renderer.depth(X_WC, poses[0].q) for X_WC in X_WCs]
+        reference = classify_voxels_numpy(centres, model, X_WCs, depths, tolerance)
+        assert np.count_nonzero(reference == COVERED) > 0.1 * grid.count  # a real frame
+        np.testing.assert_array_equal(classify_voxels(grid, model, X_WCs, depths, tolerance),
+                                      reference)
+        np.testing.assert_array_equal(fixed.classify(depths), reference)
+        np.testing.assert_array_equal(fixed.update(depths), reference)
+
+
+def test_a_depth_rounding_onto_the_threshold_is_occluded(d435_model):
+    """A centre just behind a surface whose float32 depth rounds onto the threshold
+    is occluded in every form: the tie goes toward occluded (the safe side)."""
+    model = d435_model()
+    grid = VoxelGrid([1.0, -0.05, -0.05], [1.1, 0.05, 0.05], 0.1)  # one voxel at x = 1.05
+    X_WC = camera_pose_in_world([0.0, 0.0, 0.0], 0.0, 0.0)
+    z = (X_WC.inverse() @ grid.centres()[0])[2]  # the centre's optical depth, float64
+    threshold = np.float32(z)
+    assert threshold < np.float64(z)  # rounding to nearest would put the centre on the surface
+    depth = np.full((model.height, model.width), threshold, np.float32)
+    for labels in (classify_voxels(grid, model, [X_WC], [depth], 0.0),
+                   FixedCameraClassifier(grid, model, [X_WC], 0.0).classify([depth]),
+                   classify_voxels_numpy(grid.centres(), model, [X_WC], [depth], 0.0)):
+        assert labels.tolist() == [OCCLUDED]
+    depth[:] = np.nextafter(threshold, np.float32(np.inf))  # the next float32 covers it
+    assert classify_voxels(grid, model, [X_WC], [depth], 0.0).tolist() == [COVERED]

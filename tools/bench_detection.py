@@ -3,7 +3,7 @@
 Runs on the default cell (scenarios/three_arm_cell.yaml) at 2 cm voxels with
 depth images rendered by Drake from the manual 6-camera layout, and prints, as
 medians over repeated runs:
-- voxel-camera tests per second of the numpy reference (written below) and of
+- voxel-camera tests per second of the numpy reference (classify_voxels_numpy) and of
   our kernel with cameras moving (projection fused, nothing stored), and their ratio;
 - the time of one frame of a deployed cell (6 fixed cameras, projection precomputed),
   in full and event-driven (frames in which 5 % of the pixels change, and a frame
@@ -28,40 +28,13 @@ from bench_timing import median_seconds
 from drake_occl.evaluation import LayoutEvaluator
 from drake_occl.layout import camera_transform, load_layout
 from drake_occl.occlusion_kernel import (
-    COVERED,
-    OCCLUDED,
-    OUT_OF_SIGHT,
     FixedCameraClassifier,
-    camera_arrays,
     classify_voxels,
-    depth_thresholds,
+    classify_voxels_numpy,
 )
 from drake_occl.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def numpy_reference(centres, model, X_WCs, depths, tolerance):
-    """Algorithm 1 in plain numpy, one camera at a time over all voxels.
-
-    centres: (N, 3) float64. Returns (N,) uint8 labels.
-    """
-    R_CW, p_CW = camera_arrays(X_WCs)
-    seen = np.zeros(len(centres), bool)
-    covered = np.zeros(len(centres), bool)
-    for R, p, depth in zip(R_CW, p_CW, depths):
-        p_C = centres @ R.T + p
-        z = p_C[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = model.fx * p_C[:, 0] / z + model.cx
-            v = model.fy * p_C[:, 1] / z + model.cy
-        inside = ((z >= model.z_near) & (z <= model.z_far) & (u >= 0) & (u < model.width)
-                  & (v >= 0) & (v < model.height))
-        pixel = np.where(inside, v.astype(np.int64) * model.width + u.astype(np.int64), 0)
-        thresholds = depth_thresholds(depth, model, tolerance)
-        seen |= inside
-        covered |= inside & (z.astype(np.float32) <= thresholds[pixel])
-    return np.where(covered, COVERED, np.where(seen, OCCLUDED, OUT_OF_SIGHT)).astype(np.uint8)
 
 
 def incremental_frames(deployed, depths, repeats):
@@ -145,14 +118,15 @@ def main(argv=None):
     motion_s, motion_share = robot_motion_frame(evaluator, X_WCs, deployed, depths)
 
     centres = grid.centres()
-    reference = numpy_reference(centres, model, X_WCs, depths, tol)
+    reference = classify_voxels_numpy(centres, model, X_WCs, depths, tol)
     for name, labels in (("moving", classify_voxels(grid, model, X_WCs, depths, tol)),
                          ("deployed", deployed_labels)):
         if not np.array_equal(labels, reference):
             sys.exit(f"{name} labels differ from the numpy reference")
 
     reference_s = median_seconds(
-        lambda: numpy_reference(centres, model, X_WCs, depths, tol), max(3, args.repeats // 3))
+        lambda: classify_voxels_numpy(centres, model, X_WCs, depths, tol),
+        max(3, args.repeats // 3))
     kernel_s = median_seconds(
         lambda: classify_voxels(grid, model, X_WCs, depths, tol), args.repeats)
     deployed_s = median_seconds(lambda: deployed.classify(depths), args.repeats)
