@@ -4,8 +4,10 @@ Reads ROS 1 ``.bag`` files and rosbag2 folders (sqlite3 or mcap storage) with
 the pure-Python ``rosbags`` library: ``sensor_msgs/Image`` depth in ``16UC1``
 (millimetres, 0 = no measurement) or ``32FC1`` (metres), checked against the
 scenario's sensor model, with the ``sensor_msgs/CameraInfo`` of the sibling
-``camera_info`` topic checked too where the bag has one. Every problem is an
-InputError naming the bag and the topic.
+``camera_info`` topic checked too where the bag has one. A topic must belong to
+one camera, hold frames, keep one image size, and its frame names must not name
+another camera of the layout (a mix-up of ``--topic``). Every problem is an
+InputError naming the bag, the topic and the camera.
 """
 
 import struct
@@ -82,18 +84,20 @@ class DepthRecording:
         reader = self._open()
         try:
             images, infos = self._connections(reader)
-            cameras = {c.id: camera for c, camera in images}
+            cameras = {c.id: camera for c, camera in images + infos}
+            self._seen = {}  # camera -> (image size, frame name) of its first message
             t0, topic = None, None
             try:
                 for connection, stamp, raw in reader.messages(
-                        connections=[c for c, _ in images] + infos):
-                    topic = connection.topic
+                        connections=[c for c, _ in images + infos]):
+                    topic, camera = connection.topic, cameras[connection.id]
                     message = reader.deserialize(raw, connection.msgtype)
-                    if connection.id not in cameras:
+                    self._check_camera(message, topic, camera)
+                    if connection.msgtype == INFO_TYPE:
                         self._check_info(message, topic)
                         continue
                     t0 = stamp if t0 is None else t0
-                    yield (stamp - t0) * 1e-9, cameras[connection.id], self._depth(topic, message)
+                    yield (stamp - t0) * 1e-9, camera, self._depth(topic, message)
             except InputError:
                 raise
             except _READ_ERRORS as error:
@@ -112,11 +116,20 @@ class DepthRecording:
         by_topic = {}
         for connection in reader.connections:
             by_topic.setdefault(connection.topic, []).append(connection)
-        images, infos = [], []
+        images, infos, owners = [], [], {}
         for camera, topic in self.topics.items():
+            if topic in owners:
+                raise InputError(self.source, topic, f"cameras '{owners[topic]}' and '{camera}' "
+                                 "both read this topic: give each camera its own with --topic "
+                                 "CAMERA=TOPIC")
+            owners[topic] = camera
             if topic not in by_topic:
                 raise InputError(self.source, topic, f"camera '{camera}': no such topic in the "
                                  f"bag (topics: {sorted(by_topic)})")
+            if not any(c.msgcount for c in by_topic[topic]):
+                raise InputError(self.source, topic, f"camera '{camera}': the topic holds no "
+                                 "frames; map the camera to a topic with its images (--topic "
+                                 "CAMERA=TOPIC)")
             for connection in by_topic[topic]:
                 if connection.msgtype != IMAGE_TYPE:
                     raise InputError(self.source, topic, f"expected {IMAGE_TYPE} messages, got "
@@ -124,8 +137,25 @@ class DepthRecording:
                 images.append((connection, camera))
             for connection in by_topic.get(camera_info_topic(topic), []):
                 if connection.msgtype == INFO_TYPE:
-                    infos.append(connection)
+                    infos.append((connection, camera))
         return images, infos
+
+    def _check_camera(self, message, topic, camera):
+        """Refuses a message (image or CameraInfo) whose size differs from the
+        camera's first one, or whose frame name names another camera of the layout."""
+        size = (int(message.width), int(message.height))
+        frame = str(message.header.frame_id).lstrip("/")
+        first = self._seen.setdefault(camera, (size, frame))
+        if size != first[0]:
+            raise InputError(self.source, topic, f"camera '{camera}': a {size[0]}x{size[1]} "
+                             f"message after {first[0][0]}x{first[0][1]} ones: one camera's "
+                             "images and CameraInfo keep one size; check --topic CAMERA=TOPIC")
+        for other in self.topics:
+            if other != camera and _names_camera(frame, other) and not _names_camera(frame,
+                                                                                       camera):
+                raise InputError(self.source, topic, f"camera '{camera}': frame '{frame}' is "
+                                 f"camera '{other}''s: map each camera to its own topic with "
+                                 "--topic CAMERA=TOPIC")
 
     def _depth(self, topic, image) -> np.ndarray:
         size = (int(image.width), int(image.height))
@@ -140,6 +170,9 @@ class DepthRecording:
         else:
             raise InputError(self.source, topic, f"encoding '{image.encoding}' is not a depth "
                              "image: expected 16UC1 (millimetres) or 32FC1 (metres)")
+        if image.is_bigendian not in (0, 1):
+            raise InputError(self.source, topic, f"is_bigendian is {image.is_bigendian}, "
+                             "expected 0 (little-endian) or 1 (big-endian)")
         dtype = np.dtype(dtype).newbyteorder(">" if image.is_bigendian else "<")
         width, height = size
         data = np.asarray(image.data, dtype=np.uint8)
@@ -155,6 +188,9 @@ class DepthRecording:
             raise InputError(self.source, info_topic, f"CameraInfo size {size[0]}x{size[1]} is "
                              "neither the scenario camera's nor its downsample size")
         K = np.asarray(info.k if hasattr(info, "k") else info.K, dtype=float)  # ROS 2, ROS 1
+        if K.size != 9 or not np.all(np.isfinite(K)):
+            raise InputError(self.source, info_topic, f"CameraInfo K must be 9 finite numbers, "
+                             f"got {K.tolist()}")
         recorded = (K[0], K[4], K[2], K[5])
         expected = self._intrinsics[size]
         if max(abs(a - b) for a, b in zip(recorded, expected)) > INTRINSICS_TOLERANCE:
@@ -165,3 +201,8 @@ class DepthRecording:
                 f"camera's ({', '.join(f'{v:.2f}' for v in expected)}) at {size[0]}x{size[1]}: "
                 "put the recording's intrinsics into the scenario's camera (focal, center_x, "
                 "center_y)")
+
+
+def _names_camera(frame, camera) -> bool:
+    """Whether a frame name (``c1_depth_optical_frame``, ``c1/depth``) is that camera's."""
+    return frame == camera or frame.startswith((f"{camera}_", f"{camera}/"))
