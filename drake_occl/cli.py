@@ -2,8 +2,8 @@
 
 Exit status: 0 on success, 2 on bad input or an output that cannot be written
 (one line on stderr naming the file and the field, no traceback), 1 when
-``simulate`` or ``replay`` warned about a motion, 130 when ``optimize`` was
-interrupted.
+``simulate`` or ``replay`` warned about a motion, 130 when interrupted (Ctrl-C: one
+line; ``replay --events`` holds the decisions made so far).
 """
 
 import argparse
@@ -57,6 +57,22 @@ def _whole(check=validation.integer, **bounds):
     return _option(int, "a whole number", check, **bounds)
 
 
+def _bounded(at_most, cost="", **bounds):
+    """A whole number up to ``at_most`` (validation.bounded, ``cost`` past it)."""
+    return _option(int, "a whole number", validation.bounded, at_most, cost, **bounds)
+
+
+def _cameras_to_render(**bounds):
+    """A count of cameras an optimization stage renders in every pose."""
+    return _bounded(validation.MAX_CANDIDATES, lambda n: "each rendered in every pose, "
+                    f"per pose {validation.render_estimate(n)}", **bounds)
+
+
+# Perturbed layouts of a mounting tolerance, each rendered in every pose.
+_samples = _bounded(validation.MAX_SAMPLES, lambda n: "each perturbed layout rendered in every "
+                    f"pose, per camera and pose {validation.render_estimate(n)}", at_least=1)
+
+
 def _command(commands, name, run, help, layout=True):
     """A subcommand taking a scenario file, --voxel-size, --max-voxels and
     (optionally) one --layout."""
@@ -95,9 +111,12 @@ def _parser():
                         "search camera layouts with NSGA-II over the scenarios (Section IV)",
                         layout=False)
     optimize.add_argument("--out", required=True, help="folder for the results")
-    optimize.add_argument("--cameras", type=int, help="number of cameras (placement.count)")
-    optimize.add_argument("--generations", type=int, help="(optimizer.generations)")
-    optimize.add_argument("--population", type=int, help="(optimizer.population)")
+    optimize.add_argument("--cameras", type=_bounded(validation.MAX_CAMERAS, at_least=1),
+                          help="number of cameras (placement.count)")
+    optimize.add_argument("--generations", help="(optimizer.generations)",
+                          type=_bounded(validation.MAX_GENERATIONS, at_least=1))
+    optimize.add_argument("--population", help="(optimizer.population)",
+                          type=_bounded(validation.MAX_POPULATION, at_least=2))
     optimize.add_argument("--seed", type=_whole(validation.seed), help="(optimizer.seed)")
     optimize.add_argument("--workers", type=_whole(at_least=1), default=1,
                           help="render new cameras in this many processes (at most the "
@@ -105,13 +124,13 @@ def _parser():
     optimize.add_argument("--dask", metavar="ADDRESS",
                           help="render new cameras on the Dask cluster whose scheduler is at "
                           "ADDRESS")
-    optimize.add_argument("--candidates", type=_whole(at_least=1),
+    optimize.add_argument("--candidates", type=_cameras_to_render(at_least=1),
                           help="candidate cameras rendered up front for the seeding search "
                           "(optimizer.candidates)")
-    optimize.add_argument("--densify-cameras", type=_whole(at_least=0),
+    optimize.add_argument("--densify-cameras", type=_cameras_to_render(at_least=0),
                           help="new cameras added to the library around the best layouts during "
                           "NSGA-II (optimizer.densify_cameras)")
-    optimize.add_argument("--refine-cameras", type=_whole(at_least=0),
+    optimize.add_argument("--refine-cameras", type=_cameras_to_render(at_least=0),
                           help="new cameras the final refinement may render "
                           "(optimizer.refine_cameras; 0: no refinement)")
     optimize.add_argument("--library-mb", type=_number("MB", above=0), default=2048,
@@ -139,7 +158,9 @@ def _parser():
                       layout=False)
     report.add_argument("--layout", action="append", required=True,
                         help="layout file (YAML); repeat for more")
-    report.add_argument("--random-poses", type=_whole(at_least=0), default=25,
+    report.add_argument("--random-poses", default=25, type=_bounded(
+                            validation.MAX_POSES, lambda n: "every camera rendered in every "
+                            f"pose, per camera {validation.render_estimate(n)}", at_least=0),
                         help="valid random poses that belong to no scenario (default 25)")
     report.add_argument("--seed", type=_whole(validation.seed), default=2024,
                         help="seed of the random poses")
@@ -148,7 +169,7 @@ def _parser():
     report.add_argument("--tolerance", metavar="POS_M,ANGLE_DEG",
                         help="also each layout with every camera mounted off by up to POS_M "
                         "along x, y, z and ANGLE_DEG about yaw, pitch, roll (uniform, --seed)")
-    report.add_argument("--samples", type=_whole(at_least=1), default=32,
+    report.add_argument("--samples", type=_samples, default=32,
                         help="perturbed layouts drawn per layout with --tolerance (default 32)")
     report.add_argument("--workers", type=_whole(at_least=1), default=1,
                         help="render the cameras in this many processes (at most the "
@@ -208,7 +229,7 @@ def _parser():
     commission.add_argument("--tolerance", metavar="POS_M,ANGLE_DEG", default="0.02,1",
                             help="the mounting tolerance to assess (default 0.02,1: 2 cm, "
                             "1 degree)")
-    commission.add_argument("--samples", type=_whole(at_least=1), default=16,
+    commission.add_argument("--samples", type=_samples, default=16,
                             help="perturbed layouts drawn for the tolerance (default 16)")
     commission.add_argument("--seed", type=_whole(validation.seed), default=0,
                             help="seed of the perturbations")
@@ -284,6 +305,9 @@ def _optimize(args):
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", None, f"'{out}' is a file, not a folder")
+    if args.population is not None and args.generations is not None:
+        from drake_occl.scenario import check_evaluations
+        check_evaluations("--generations", None, args.population, args.generations)
     _cap_workers(args)
     settings = OptimizationSettings(
         scenario=args.scenario, out=args.out, cameras=args.cameras,
@@ -409,8 +433,14 @@ def _commission(args):
                              max_voxels=args.max_voxels)
     evaluator = LayoutEvaluator(scenario)
     meshcat = _start_meshcat()
-    with _rendering_workers(evaluator, args):
-        figures = write_commissioning(evaluator, layout, out, tolerance, args.layout, meshcat)
+    try:
+        with _rendering_workers(evaluator, args):
+            figures = write_commissioning(evaluator, layout, out, tolerance, args.layout,
+                                          meshcat)
+    except KeyboardInterrupt:
+        print(f"drake-occl commission: interrupted; run it again to write {out}",
+              file=sys.stderr)
+        return 130
     unmet = [f"{r['region']} in {r['scenario']}" for r in figures["critical_regions"]
              if not r["met"]]
     print(f"wrote {out / 'index.html'}, {out / 'report.json'} and {out / 'scene.html'}"
@@ -434,6 +464,7 @@ def _simulate(args):
     layout, plan = load_layout(args.layout), load_plan(args.plan)  # the small files first
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
+    _check_ticks(args.plan, plan.end_time(), scenario.camera.fps, len(layout.cameras))
     show = args.meshcat or args.html
     meshcat = _start_meshcat() if show else None
     simulation = CellSimulation(scenario, layout, plan, args.plan, args.margin, args.threshold,
@@ -452,6 +483,16 @@ def _simulate(args):
     return 1 if any(d.decision == "warn" for d in decisions) else 0
 
 
+def _check_ticks(source, seconds, fps, cameras):
+    """Refuses a simulation of more than MAX_TICKS detection ticks, before any work."""
+    ticks = seconds * fps
+    if ticks > validation.MAX_TICKS:
+        raise InputError(source, "duration", f"{seconds:g} s at the camera's {fps:g} Hz are "
+                         f"{ticks:,.0f} detection ticks, "
+                         f"{validation.render_estimate(ticks * cameras)}; at most "
+                         f"{validation.MAX_TICKS:,} ticks: simulate a shorter plan")
+
+
 def _print_decision(decision):
     print(f"t={decision.time:6.2f} s  {decision.robot} {decision.motion}: "
           f"{decision.decision.upper()}  occluded {decision.occluded_m3:.4f} m3, "
@@ -463,7 +504,6 @@ def _print_decision(decision):
 def _replay(args):
     import contextlib
 
-    from drake_occl.atomic_files import write_atomic
     from drake_occl.layout import load_layout
     from drake_occl.meshcat_view import recording, show_run
     from drake_occl.plan import load_plan
@@ -491,7 +531,15 @@ def _replay(args):
                     plan, args.plan or "<plan>", args.margin, args.threshold, meshcat=meshcat,
                     keep_frames=bool(args.html))
 
+    events = open(args.events, "w", encoding="utf-8") if args.events else None  # noqa: SIM115
+    decisions = []
+
     def report(tick):
+        for decision in tick.decisions:  # each decision on disk as soon as it is made
+            decisions.append(decision)
+            if events:
+                events.write(json.dumps(decision.as_dict()) + "\n")
+                events.flush()
         if args.json:
             print(json.dumps(tick.as_dict(with_decisions=plan is not None)), flush=True)
             return
@@ -502,14 +550,19 @@ def _replay(args):
               f"uncovered {tick.uncovered_pct:.2f} %{stale}")
         for decision in tick.decisions:
             _print_decision(decision)
-    with recording(replay.station) if args.html else contextlib.nullcontext():
-        ticks = replay.run(on_tick=report)
-        if args.html:
-            show_run(meshcat, layout, scenario, replay.frames, replay.detector, replay.guard,
-                     replay.decisions())
-    decisions = [d for tick in ticks for d in tick.decisions]
-    if args.events:
-        write_atomic(args.events, "".join(json.dumps(d.as_dict()) + "\n" for d in decisions))
+    try:
+        with recording(replay.station) if args.html else contextlib.nullcontext():
+            replay.run(on_tick=report)
+            if args.html:
+                show_run(meshcat, layout, scenario, replay.frames, replay.detector, replay.guard,
+                         replay.decisions())
+    except KeyboardInterrupt:
+        print(f"drake-occl replay: interrupted; {len(decisions)} decisions so far"
+              + (f" in {args.events}" if args.events else ""), file=sys.stderr)
+        return 130
+    finally:
+        if events:
+            events.close()
     if args.html:
         _finish_meshcat(meshcat, args.html, serve=False)
     return 1 if any(d.decision == "warn" for d in decisions) else 0
@@ -649,6 +702,9 @@ def main(argv=None):
     except OSError as error:  # an output path that cannot be written
         print(f"drake-occl {args.command}: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C before a command's own handling of it
+        print(f"drake-occl {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

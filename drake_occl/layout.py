@@ -92,6 +92,8 @@ def load_layout(path) -> Layout:
     layout = load_typed(path, Layout)
     if not layout.cameras:
         raise InputError(path, "cameras", "a layout needs at least one camera")
+    validation.bounded(path, "cameras", len(layout.cameras), validation.MAX_CAMERAS,
+                       "cameras in the layout")
     names = set()
     for i, camera in enumerate(layout.cameras):
         field = f"cameras[{i}]"

@@ -39,6 +39,8 @@ from drake_occl.yaml_files import first_line, load_typed
 
 # Where an intruder waits before it enters: far below the floor, out of every frustum.
 PARKED_Z = -100.0
+# The latest time a plan may name [s] (validation.MAX_PLAN_SECONDS: one day).
+MAX_TIME = validation.MAX_PLAN_SECONDS
 # The largest joint step between two samples of a motion's path [rad].
 SAMPLE_STEP = np.radians(1.0)
 
@@ -76,6 +78,14 @@ class Plan:
     robots: dict[str, RobotPlan] = dataclasses.field(default_factory=dict)
     intruders: list[Intruder] = dataclasses.field(default_factory=list)
 
+    def end_time(self) -> float:
+        """Where a run of the plan ends [s]: ``duration``, else the last event + 1 s."""
+        if self.duration is not None:
+            return self.duration
+        ends = [m.start + m.duration for r in self.robots.values() for m in r.motions]
+        return max(ends + [i.waypoints[-1].time for i in self.intruders if i.waypoints],
+                   default=0.0) + 1.0
+
 
 @dataclasses.dataclass
 class ResolvedMotion:
@@ -95,15 +105,17 @@ def load_plan(path) -> Plan:
     path = Path(path)
     plan = load_typed(path, Plan)
     if plan.duration is not None:
-        validation.number(path, "duration", plan.duration, "s", above=0)
+        validation.number(path, "duration", plan.duration, "s", above=0, at_most=MAX_TIME)
     for name, robot_plan in plan.robots.items():
         field = f"robots.{name}"
         if not isinstance(robot_plan.start, str):
             validation.vector(path, f"{field}.start", robot_plan.start, len(robot_plan.start))
         for k, motion in enumerate(robot_plan.motions):
             where = f"{field}.motions[{k}]"
-            validation.number(path, f"{where}.start", motion.start, "s", at_least=0)
-            validation.number(path, f"{where}.duration", motion.duration, "s", above=0)
+            validation.number(path, f"{where}.start", motion.start, "s", at_least=0,
+                              at_most=MAX_TIME)
+            validation.number(path, f"{where}.duration", motion.duration, "s", above=0,
+                              at_most=MAX_TIME)
             if not isinstance(motion.to, str):
                 validation.vector(path, f"{where}.to", motion.to, len(motion.to))
     for i, intruder in enumerate(plan.intruders):
@@ -114,7 +126,7 @@ def load_plan(path) -> Plan:
             raise InputError(path, f"{field}.waypoints", "an intruder needs waypoints")
         for j, waypoint in enumerate(intruder.waypoints):
             validation.number(path, f"{field}.waypoints[{j}].time", waypoint.time, "s",
-                              at_least=0)
+                              at_least=0, at_most=MAX_TIME)
             validation.vector(path, f"{field}.waypoints[{j}].xy", waypoint.xy, 2, "m")
         times = [w.time for w in intruder.waypoints]
         if any(b <= a for a, b in zip(times, times[1:])):

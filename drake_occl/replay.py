@@ -8,7 +8,9 @@ latest frame is older than the stale timeout (``STALE_FRAME_PERIODS`` frame
 periods), or which has sent none yet, is given an image without a single
 measurement: it sees nothing, and the tick names it as stale. With a plan, the
 plan's time 0 is the recording's, the robots and intruders follow it, and the
-guard decides before each motion on the latest tick's labels.
+guard decides before each motion on the latest tick's labels. Consecutive frames
+more than ``MAX_FRAME_GAP_SECONDS`` apart are refused, naming both: the replay
+would tick through the empty time.
 """
 
 import dataclasses
@@ -17,9 +19,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ImageDepth32F
 
+from drake_occl.errors import InputError
 from drake_occl.path_guard import DEFAULT_MARGIN
 from drake_occl.plan import Plan
 from drake_occl.station import make_occlusion_cell
+from drake_occl.validation import MAX_FRAME_GAP_SECONDS
 
 # A camera whose latest frame is older than this many frame periods sees nothing.
 STALE_FRAME_PERIODS = 5
@@ -97,11 +101,18 @@ class Replay:
             while len(ticks) * self.period < time - _SAME_INSTANT:
                 ticks.append(self._tick(len(ticks), latest, ticks))
                 on_tick(ticks[-1])
-        last = 0.0
+        last, previous = 0.0, None
         for time, camera, depth in self.recording.frames():
+            if time - last > MAX_FRAME_GAP_SECONDS:
+                raise InputError(
+                    self.recording.source, self.recording.topics[camera],
+                    f"camera '{camera}' has a frame at {time:.3f} s, {time - last:,.0f} s after "
+                    f"the previous frame (camera '{previous}' at {last:.3f} s); at most "
+                    f"{MAX_FRAME_GAP_SECONDS:g} s between frames, as the replay ticks through "
+                    "every gap at the camera rate: split the bag at the gap")
             tick_until(time)
             latest[camera] = (time, depth)
-            last = time
+            last, previous = time, camera
         tick_until(last + 2 * _SAME_INSTANT)
         return ticks
 

@@ -286,12 +286,24 @@ def _check(scenario, max_voxels):
     _check_placement(src, scenario.placement)
     _check_pose_scenarios(scenario)
     opt = scenario.optimizer
-    validation.integer(src, "optimizer.population", opt.population, at_least=2)
-    validation.integer(src, "optimizer.generations", opt.generations, at_least=1)
+    validation.bounded(src, "optimizer.population", opt.population, validation.MAX_POPULATION,
+                       at_least=2)
+    validation.bounded(src, "optimizer.generations", opt.generations, validation.MAX_GENERATIONS,
+                       at_least=1)
+    check_evaluations(src, "optimizer.generations", opt.population, opt.generations)
     validation.seed(src, "optimizer.seed", opt.seed)
     validation.integer(src, "optimizer.candidates", opt.candidates, at_least=1)
     validation.integer(src, "optimizer.densify_cameras", opt.densify_cameras, at_least=0)
     validation.integer(src, "optimizer.refine_cameras", opt.refine_cameras, at_least=0)
+
+
+def check_evaluations(source, field, population, generations):
+    """Refuses an NSGA-II run of more than MAX_EVALUATIONS layout evaluations."""
+    evaluations = population * generations
+    if evaluations > validation.MAX_EVALUATIONS:
+        raise InputError(source, field, f"population {population:,} x generations "
+                         f"{generations:,} = {evaluations:,} layout evaluations; at most "
+                         f"{validation.MAX_EVALUATIONS:,}")
 
 
 def _named_entries(src, list_field, entries):
@@ -317,8 +329,13 @@ def _check_camera(scenario):
     below 180 degrees (a pinhole camera's image plane cannot reach 180)."""
     src = scenario.source
     cam = scenario.camera
-    validation.integer(src, "camera.width", cam.width, at_least=1)
-    validation.integer(src, "camera.height", cam.height, at_least=1)
+    for key in ("width", "height"):
+        side = getattr(cam, key)
+        validation.bounded(src, f"camera.{key}", side, validation.MAX_IMAGE_SIDE,
+                           f"a {cam.width}x{cam.height} depth image takes "
+                           f"{cam.width * cam.height * 4 / 1e9:,.1f} GB per render"
+                           if isinstance(cam.width, int) and isinstance(cam.height, int) else "",
+                           at_least=1)
     for key in ("x", "y"):
         value = getattr(cam.focal, key)
         if value is None:
@@ -329,7 +346,7 @@ def _check_camera(scenario):
             validation.number(src, f"camera.focal.{key}", value, "px", above=0)
     validation.number(src, "camera.z_near", cam.z_near, "m", above=0)
     validation.number(src, "camera.z_far", cam.z_far, "m", above=cam.z_near)
-    validation.number(src, "camera.fps", cam.fps, "Hz", above=0)
+    validation.number(src, "camera.fps", cam.fps, "Hz", above=0, at_most=validation.MAX_FPS)
     try:
         cam.MakeCameras()
     except Exception as error:
@@ -342,7 +359,8 @@ def _check_camera(scenario):
 
 
 def _check_placement(src, placement):
-    validation.integer(src, "placement.count", placement.count, at_least=1)
+    validation.bounded(src, "placement.count", placement.count, validation.MAX_CAMERAS,
+                       at_least=1)
     validation.number(src, "placement.height", placement.height, "m", above=0)
     validation.number(src, "placement.roll_deg", placement.roll_deg, "deg")
     validation.interval(src, "placement.x", placement.x, "m")
@@ -369,7 +387,9 @@ def _check_pose_scenarios(scenario):
             if rnd.moving not in ("one", "all"):
                 raise InputError(
                     src, f"{field}.random.moving", f"expected 'one' or 'all', got '{rnd.moving}'")
-            validation.integer(src, f"{field}.random.count", rnd.count, at_least=1)
+            validation.bounded(src, f"{field}.random.count", rnd.count, validation.MAX_POSES,
+                               lambda n: "every camera rendered in every pose, per camera "
+                               f"{validation.render_estimate(n)}", at_least=1)
             validation.seed(src, f"{field}.random.seed", rnd.seed)
             if rnd.hold not in scenario.named_poses and rnd.hold != "ready":
                 raise InputError(

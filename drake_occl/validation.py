@@ -77,3 +77,50 @@ def interval(source, field, values, unit="", **bounds) -> list[float]:
         raise InputError(source, field, f"expected bounds [min, max] with min <= max, "
                          f"got {values}")
     return [lo, hi]
+
+
+# Sizes past which a command would run for hours or exhaust memory: refused before any
+# work (README, "What is checked"). Real cells stay far below them.
+MAX_CAMERAS = 255  # cover counts are uint8 (occlusion_kernel.FixedCameraClassifier)
+MAX_IMAGE_SIDE = 8192  # pixels of a camera image's width or height
+MAX_FPS = 1000.0  # camera frame rate [Hz]
+MAX_POSES = 10_000  # random poses of a scenario or of report --random-poses
+MAX_SAMPLES = 10_000  # perturbed layouts of a mounting tolerance
+MAX_CANDIDATES = 100_000  # cameras rendered by one optimization stage
+MAX_POPULATION = 10_000
+MAX_GENERATIONS = 100_000
+MAX_EVALUATIONS = 10_000_000  # layouts evaluated by NSGA-II: population x generations
+MAX_PLAN_SECONDS = 86_400.0  # a plan's times [s]: one day
+MAX_TICKS = 1_000_000  # detection ticks of a simulated plan: duration x fps
+MAX_FRAME_GAP_SECONDS = 60.0  # time between consecutive frames of a recording [s]
+# One camera rendered in one pose on the default cell (tools/bench_optimize.py).
+SECONDS_PER_RENDER = 0.006
+
+
+def duration_text(seconds) -> str:
+    """``seconds`` in the largest fitting unit: '40 s', '12 min', '3.4 hours', '2,000 days'."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 172_800:
+        return f"{seconds / 3600:.1f} hours"
+    return f"{seconds / 86_400:,.0f} days"
+
+
+def render_estimate(renders) -> str:
+    """'about N renders, about T at ~6 ms per render'."""
+    return (f"about {renders:,.0f} renders, about {duration_text(renders * SECONDS_PER_RENDER)} "
+            f"at ~{SECONDS_PER_RENDER * 1e3:g} ms per render")
+
+
+def bounded(source, field, value, at_most, cost="", *, at_least=None) -> int:
+    """A whole number from ``at_least`` to ``at_most``; past the bound the message
+    gives ``cost``, what the value would take (text, or a function of the value
+    giving it, e.g. a :func:`render_estimate`)."""
+    value = integer(source, field, value, at_least=at_least)
+    if value > at_most:
+        cost = cost(value) if callable(cost) else cost
+        raise InputError(source, field, f"{value:,}" + (f": {cost}" if cost else "") +
+                         f"; at most {at_most:,}")
+    return value

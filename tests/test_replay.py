@@ -1,7 +1,12 @@
 """drake-occl replay: depth images written into ROS bags with rosbags, computed here by
 casting rays against a floor and a box, replayed through the station."""
 
+import dataclasses
 import json
+import os
+import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -107,9 +112,11 @@ def info_message(store, stamp, size, fx_error, ros1=True):
 
 
 def write_bag(path, kind, frames, fx_error=None, encoding="16UC1", size=(WIDTH, HEIGHT),
-              box=True):
+              box=True, edit=None, empty_topics=()):
     """A bag of ``kind`` (ros1, sqlite3, mcap) with, per (time [s], camera), an image
-    on /<camera>/depth/image_rect_raw and, unless ``fx_error`` is None, a CameraInfo."""
+    on /<camera>/depth/image_rect_raw and, unless ``fx_error`` is None, a CameraInfo.
+    ``edit(topic, message)`` returns each message as written; ``empty_topics``: image
+    topics with a connection and no message."""
     ros1 = kind == "ros1"
     store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
     writer = Writer1(path) if ros1 else Writer2(
@@ -118,6 +125,9 @@ def write_bag(path, kind, frames, fx_error=None, encoding="16UC1", size=(WIDTH, 
     serialize = store.serialize_ros1 if ros1 else store.serialize_cdr
     with writer:
         connections = {}
+        for topic in empty_topics:
+            connections[topic] = writer.add_connection(topic, "sensor_msgs/msg/Image",
+                                                       typestore=store)
         for time, camera in frames:
             stamp = 1_700_000_000 * 10**9 + int(round(time * 1e9))
             for topic, message in [(f"/{camera}/depth/image_rect_raw",
@@ -126,6 +136,7 @@ def write_bag(path, kind, frames, fx_error=None, encoding="16UC1", size=(WIDTH, 
                     [(f"/{camera}/depth/camera_info",
                       info_message(store, stamp, size, fx_error, ros1))]
                     if fx_error is not None else []):
+                message = edit(topic, message) if edit else message
                 if topic not in connections:
                     connections[topic] = writer.add_connection(topic, message.__msgtype__,
                                                                typestore=store)
@@ -275,3 +286,108 @@ def test_a_truncated_bag_exits_2_naming_the_topic(files, tmp_path, capsys, kind)
     data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
     status, _, err = replay(capsys, scenario, layouts["top"], path)
     assert status == 2 and "/top/depth/image_rect_raw" in err and err.count("\n") == 1, err
+
+
+def _frame_named_by_topic(topic, message):
+    """An edit of write_bag: frames named as the RealSense driver does, after the topic's
+    camera (``/top/depth/...``: ``top_depth_optical_frame``)."""
+    frame_id = f"{topic.split('/')[1]}_depth_optical_frame"
+    return dataclasses.replace(message, header=dataclasses.replace(message.header,
+                                                                   frame_id=frame_id))
+
+
+def _info_k(value):
+    """An edit of write_bag: every CameraInfo's K[0] (fx) is ``value``."""
+    def edit(topic, message):
+        if not topic.endswith("camera_info"):
+            return message
+        K = message.K.copy()
+        K[0] = value
+        return dataclasses.replace(message, K=K)
+    return edit
+
+
+@pytest.mark.parametrize("bag_args, layout, options, words", [
+    ({"fx_error": 0.0, "edit": _info_k(np.nan)}, "top", [],
+     "/top/depth/camera_info: CameraInfo K must be 9 finite numbers"),
+    ({"edit": lambda topic, m: dataclasses.replace(m, is_bigendian=7)}, "top", [],
+     "/top/depth/image_rect_raw: is_bigendian is 7, expected 0"),
+    ({"edit": _frame_named_by_topic}, "both",
+     ["--topic", "top=/side/depth/image_rect_raw", "--topic", "side=/top/depth/image_rect_raw"],
+     "camera 'top': frame 'side_depth_optical_frame' is camera 'side''s"),
+    ({}, "both", ["--topic", "side=/top/depth/image_rect_raw"],
+     "/top/depth/image_rect_raw: cameras 'top' and 'side' both read this topic"),
+    ({"empty_topics": ["/side/depth/image_rect_raw"]}, "both", [],
+     "/side/depth/image_rect_raw: camera 'side': the topic holds no frames"),
+])
+def test_bags_contradicting_the_layout_exit_2_naming_camera_and_topic(
+        files, tmp_path, capsys, bag_args, layout, options, words):
+    """Each of these was accepted before and replayed wrong: a camera stale from start to
+    end, or 2000 mm read as 53 m (everything covered)."""
+    scenario, layouts = files
+    frames = [(0.0, "top"), (0.0, "side"), (0.1, "top")]
+    if "empty_topics" in bag_args:
+        frames = [f for f in frames if f[1] == "top"]
+    bag = write_bag(tmp_path / "rec.bag", "ros1", frames, **bag_args)
+    status, _, err = replay(capsys, scenario, layouts[layout], bag, *options)
+    assert status == 2 and words in err and err.count("\n") == 1, err
+
+
+def test_an_image_size_change_on_one_topic_exits_2(files, tmp_path, capsys):
+    scenario, layouts = files
+    sizes = iter([(WIDTH, HEIGHT), POOLED])
+    bag = tmp_path / "rec.bag"
+    write_bag(bag, "ros1", [(0.0, "top"), (0.1, "top")], edit=lambda topic, m: _resized(
+        m, next(sizes)))
+    status, _, err = replay(capsys, scenario, layouts["top"], bag)
+    assert status == 2 and "a 160x120 message after 320x240 ones" in err, err
+
+
+def _resized(message, size):
+    depth = np.full((size[1], size[0]), 2.0, np.float32)
+    data = np.frombuffer(np.round(depth * 1000).astype("<u2").tobytes(), np.uint8)
+    return dataclasses.replace(message, width=size[0], height=size[1], step=2 * size[0],
+                               data=data)
+
+
+def test_frames_far_apart_are_refused_naming_both(files, tmp_path, capsys):
+    scenario, layouts = files
+    bag = write_bag(tmp_path / "rec.bag", "ros1", [(0.0, "top"), (0.1, "side"),
+                                                    (1e5, "top")])
+    status, ticks, err = replay(capsys, scenario, layouts["both"], bag)
+    assert status == 2 and err.count("\n") == 1, err
+    assert ("camera 'top' has a frame at 100000.000 s, 100,000 s after the previous frame "
+            "(camera 'side' at 0.100 s)") in err
+    assert [t["time"] for t in ticks] == [0.0]  # refused before ticking into the gap
+
+
+def test_ctrl_c_ends_in_one_line_with_the_decisions_so_far(files, write_cell, tmp_path):
+    """SIGINT after the first tick: exit 130, one line on stderr, and the events file
+    holds every decision printed before it."""
+    _, layouts = files
+    scenario = write_cell(CELL + """directives:
+  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
+  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.9, 0.9, 0]}}
+named_poses:
+  ready: {arm: [3.14, 0, 0, 0, 1.57, 0]}
+""", name="arm_cell.yaml")
+    plan = tmp_path / "plan.yaml"
+    plan.write_text("robots:\n  arm:\n    motions:\n      - {name: reach, start: 0.0, "
+                    "duration: 0.05, to: [3.14, 0.3, 0, 0, 1.57, 0]}\n")
+    bag = write_bag(tmp_path / "rec.bag", "ros1", [(t / 10, "top") for t in range(150)])
+    events = tmp_path / "events.jsonl"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "drake_occl.cli", "replay", str(scenario), "--layout",
+         str(layouts["top"]), "--bag", str(bag), "--plan", str(plan), "--events", str(events),
+         "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    first = json.loads(process.stdout.readline())
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert err.startswith("drake-occl replay: interrupted;") and err.count("\n") == 1, err
+    printed = first["decisions"] + [d for line in out.splitlines()
+                                    for d in json.loads(line)["decisions"]]
+    written = [json.loads(line) for line in events.read_text().splitlines()]
+    # Each decision is written before its tick is printed.
+    assert printed and written[:len(printed)] == printed and len(written) <= len(printed) + 1
