@@ -68,6 +68,8 @@ def camera_transform(camera: CameraPose) -> RigidTransform:
         np.radians(camera.roll_deg))
 
 
+# The largest layout file: 255 cameras (validation.MAX_CAMERAS) take about 30 kB.
+MAX_LAYOUT_BYTES = 256 * 1024
 # The paper's cameras are mounted at this height [m] (Section V).
 PAPER_CAMERA_HEIGHT = 2.28
 
@@ -89,6 +91,11 @@ def load_layout(path) -> Layout:
     path = Path(path)
     if not path.is_file():
         raise InputError(path, None, "no such layout file")
+    size = path.stat().st_size  # before parsing: a file of thousands of cameras loads for minutes
+    if size > MAX_LAYOUT_BYTES:
+        raise InputError(path, "cameras", f"the file has {size:,} bytes, more than a layout "
+                         f"of {validation.MAX_CAMERAS} cameras needs; at most "
+                         f"{MAX_LAYOUT_BYTES:,} bytes")
     layout = load_typed(path, Layout)
     if not layout.cameras:
         raise InputError(path, "cameras", "a layout needs at least one camera")

@@ -91,7 +91,7 @@ MAX_POPULATION = 10_000
 MAX_GENERATIONS = 100_000
 MAX_EVALUATIONS = 10_000_000  # layouts evaluated by NSGA-II: population x generations
 MAX_PLAN_SECONDS = 86_400.0  # a plan's times [s]: one day
-MAX_TICKS = 1_000_000  # detection ticks of a simulated plan: duration x fps
+MAX_TICKS = 100_000  # detection ticks of a simulated plan (duration x fps): 2.8 h at 10 Hz
 MAX_FRAME_GAP_SECONDS = 60.0  # time between consecutive frames of a recording [s]
 # One camera rendered in one pose on the default cell (tools/bench_optimize.py).
 SECONDS_PER_RENDER = 0.006

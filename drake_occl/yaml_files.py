@@ -193,6 +193,9 @@ def _leaf_message(error, node):
     expected = _DRAKE_TYPE_ERROR.match(message)
     if expected and expected.group(1) in _KINDS:
         return f"expected {_KINDS[expected.group(1)]}, got {_describe(node)}"
+    if ("incompatible function arguments" in message and isinstance(node, yaml.ScalarNode)
+            and re.fullmatch(r"[-+]?\d+", node.value)):  # a C++ int of Drake (CameraConfig)
+        return f"expected a whole number of at most 2,147,483,647, got {int(node.value):,}"
     if isinstance(error, ValueError) and isinstance(node, yaml.ScalarNode):
         if "int()" in message:
             return f"expected a whole number, got '{node.value}'"

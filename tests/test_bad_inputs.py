@@ -18,6 +18,10 @@ DETECT = ["detect", "{scenario}", "--layout", "{layout}"]
 SIMULATE = ["simulate", "{scenario}", "--layout", "{layout}", "--plan", "{plan}"]
 OPTIMIZE = ["optimize", "{scenario}", "--out", "{tmp}/run"]
 REPORT = ["report", "{scenario}", "--layout", "{layout}"]
+COMMISSION = ["commission", "{scenario}", "--layout", "{layout}", "--out", "{tmp}/page"]
+# A layout of 300 cameras: more than a detector counts (255), in a small file.
+MANY_CAMERAS = "cameras:\n" + "".join(
+    f"  - {{name: c{i}, position: [0, 0, 2], yaw_deg: 0, pitch_deg: 90}}\n" for i in range(300))
 
 
 def row(command, edit=None, options=(), words=(), file=None):
@@ -137,6 +141,46 @@ CASES = [
         file="option"),
     row(OPTIMIZE[:2] + ["--out", "{tmp}/notes.txt"], words=["--out: ", "is a file, not a folder"],
         file="option"),
+    # Sizes that would run for hours or exhaust memory, refused with the estimate.
+    row(REPORT, options=["--samples", "1000000000"], file="option", words=[
+        "--samples: 1,000,000,000: each perturbed layout rendered in every pose, per camera and "
+        "pose about 1,000,000,000 renders, about 69 days at ~6 ms per render; at most 10,000"]),
+    row(REPORT, options=["--random-poses", "1000000000"], file="option",
+        words=["--random-poses: 1,000,000,000: ", "about 69 days", "at most 10,000"]),
+    row(COMMISSION, options=["--samples", "1000000000"], file="option",
+        words=["--samples: 1,000,000,000", "at most 10,000"]),
+    row(OPTIMIZE, options=["--candidates", "1000000000"], file="option",
+        words=["--candidates: 1,000,000,000: each rendered in every pose", "at most 100,000"]),
+    row(OPTIMIZE, options=["--cameras", "1000000"], file="option",
+        words=["--cameras: 1,000,000; at most 255"]),
+    row(OPTIMIZE, options=["--generations", "1000000000"], file="option",
+        words=["--generations: 1,000,000,000; at most 100,000"]),
+    row(OPTIMIZE, options=["--population", "1000000000"], file="option",
+        words=["--population: 1,000,000,000; at most 10,000"]),
+    row(OPTIMIZE, options=["--population", "10000", "--generations", "10000"], file="option",
+        words=["--generations: population 10,000 x generations 10,000 = 100,000,000 layout "
+               "evaluations; at most 10,000,000"]),
+    row(OPTIMIZE, ("scenario", "population: 4", "population: 1000000000"),
+        words=["optimizer.population: 1,000,000,000; at most 10,000"]),
+    row(DETECT, ("scenario", "random: {count: 1,", "random: {count: 1000000,"),
+        words=["scenarios[0].random.count: 1,000,000: every camera rendered in every pose",
+               "at most 10,000"]),
+    row(DETECT, ("scenario", "width: 640\n  height: 480", "width: 100000\n  height: 100000"),
+        words=["camera.width: 100,000: a 100000x100000 depth image takes 40.0 GB per render; "
+               "at most 8,192"]),
+    row(DETECT, ("scenario", "z_far: 5.0", "z_far: 5.0\n  fps: 1.0e9"),
+        words=["camera.fps: must be at most 1000 Hz, got 1e+09 Hz"]),
+    row(DETECT, ("layout", LAYOUT, MANY_CAMERAS), words=["cameras: 300", "at most 255"]),
+    row(DETECT, ("layout", LAYOUT, "cameras:\n" + MANY_CAMERAS.split("\n", 1)[1] * 70),
+        # 21,000 cameras: refused before parsing, which would take a minute
+        words=["cameras: the file has 1,", "bytes, more than a layout of 255 cameras needs"]),
+    row(SIMULATE, ("plan", "duration: 3.0", "duration: 1.0e9"),
+        words=["duration: must be at most 86400 s, got 1e+09 s"]),
+    row(SIMULATE, ("plan", "start: 0.5,", "start: 1.0e9,"),
+        words=["robots.arm.motions[0].start: must be at most 86400 s"]),
+    row(SIMULATE, ("plan", "duration: 3.0", "duration: 86400"), words=[
+        "duration: 86400 s at the camera's 10 Hz are 864,000 detection ticks", "renders",
+        "at most 100,000 ticks"]),
 ]
 
 

@@ -116,3 +116,69 @@ def test_mutated_files_end_in_0_1_or_2_and_leave_results_alone(tmp_path, results
 def test_mutations_through_whole_commands(tmp_path, results, capsys):
     statuses = run_mutations(600, 1, tmp_path, results, capsys, whole=True)
     assert statuses.get(0, 0) > 0  # some mutations leave valid files, which run to the end
+
+
+# Where a count goes: (command, where: 'option' or a file key, the option or the text
+# the count replaces). Each count drawn below exceeds its bound (drake_occl.validation).
+HUGE_COUNT_PLACES = [
+    ("report", "option", "--samples"), ("report", "option", "--random-poses"),
+    ("commission", "option", "--samples"), ("optimize", "option", "--candidates"),
+    ("optimize", "option", "--densify-cameras"), ("optimize", "option", "--refine-cameras"),
+    ("optimize", "option", "--cameras"), ("optimize", "option", "--generations"),
+    ("optimize", "option", "--population"),
+    ("detect", "scenario", "random: {count: 1,"), ("optimize", "scenario", "population: 4"),
+    ("optimize", "scenario", "generations: 1"), ("detect", "scenario", "count: 1, height"),
+    ("detect", "scenario", "width: 640"), ("detect", "scenario", "height: 480"),
+    ("detect", "scenario", "z_far: 5.0"), ("simulate", "plan", "duration: 3.0"),
+    ("simulate", "plan", "start: 0.5,"), ("simulate", "plan", "time: 2.0,"),
+]
+
+
+def huge_count_cases(count, rng):
+    """``count`` (command, files edit or None, options) with a huge value in one place."""
+    for _ in range(count):
+        command, where, place = rng.choice(HUGE_COUNT_PLACES)
+        value = rng.choice([10**6, 10**9, 10**12, 2**63, rng.randrange(10**6, 10**15)])
+        if where == "option":
+            yield command, None, [place, str(value)], value
+            continue
+        key = place.split(":")[0]
+        text = f"{key}: {value}" + (", height" if place.endswith("height") else
+                                    "," if place.endswith(",") else "")
+        if key == "z_far":  # a frame rate (the key the sensor model adds) of millions of Hz
+            text = f"z_far: 5.0\n  fps: {value}.0"
+        if key == "random":
+            text = f"random: {{count: {value},"
+        yield command, (where, place, text), [], value
+
+
+def test_huge_counts_are_refused_quickly_in_one_line(tmp_path, capsys):
+    """Counts in the millions and beyond, in options and in files: exit 2 with one line
+    and no traceback, each within seconds (nothing rendered, nothing allocated)."""
+    import time
+    rng = random.Random(3)
+    base = {"scenario": SCENARIO, "layout": LAYOUT, "plan": PLAN}
+    for command, edit, options, value in huge_count_cases(40, rng):
+        texts = dict(base)
+        if edit:
+            where, old, new = edit
+            assert old in texts[where], old
+            texts[where] = texts[where].replace(old, new, 1)
+        paths = {}
+        for key, text in texts.items():
+            paths[key] = tmp_path / f"{key}.yaml"
+            paths[key].write_text(text)
+        argv = [command, str(paths["scenario"])] + {
+            "optimize": ["--out", str(tmp_path / "run")],
+            "simulate": ["--layout", str(paths["layout"]), "--plan", str(paths["plan"])],
+            "commission": ["--layout", str(paths["layout"]), "--out", str(tmp_path / "page")],
+        }.get(command, ["--layout", str(paths["layout"])]) + options
+        start = time.perf_counter()
+        status = main(argv)
+        seconds = time.perf_counter() - start
+        out, err = capsys.readouterr()
+        context = f"{argv} with {edit}: {err}"
+        assert status == 2 and err.count("\n") == 1 and "Traceback" not in err, context
+        assert "at most" in err and out == "", context
+        assert f"{value:,}" in err or f"{float(value):g}" in err, context  # the value named
+        assert seconds < 5, context
