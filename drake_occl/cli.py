@@ -432,8 +432,8 @@ def _commission(args):
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
     evaluator = LayoutEvaluator(scenario)
-    meshcat = _start_meshcat()
     try:
+        meshcat = _start_meshcat()
         with _rendering_workers(evaluator, args):
             figures = write_commissioning(evaluator, layout, out, tolerance, args.layout,
                                           meshcat)

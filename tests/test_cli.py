@@ -116,3 +116,28 @@ def test_missing_files_and_bad_options_from_the_shell(tmp_path):
         assert result.returncode == 2, result.stderr
         assert words in result.stderr and "Traceback" not in result.stderr
         assert result.stdout == ""
+
+
+def test_ctrl_c_in_commission_ends_in_one_line(write_cell, cell_yaml, tmp_path):
+    """SIGINT once commission has started its work (meshcat's address printed):
+    exit 130 with one more line, no traceback, and no page published."""
+    import os
+    import signal
+    scenario = write_cell(cell_yaml())
+    layout = tmp_path / "layout.yaml"
+    layout.write_text("cameras: [{name: c, position: [0, 0, 2], yaw_deg: 45, pitch_deg: 40}]\n")
+    out = tmp_path / "page"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "drake_occl.cli", "commission", str(scenario), "--layout",
+         str(layout), "--out", str(out), "--samples", "2000"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    line = process.stderr.readline()  # Drake's log line of meshcat, then ours
+    while line and not line.startswith("meshcat: "):
+        line = process.stderr.readline()
+    assert line, "commission ended before starting meshcat"
+    process.send_signal(signal.SIGINT)
+    stdout, rest = process.communicate(timeout=60)
+    assert process.returncode == 130, rest
+    assert rest == f"drake-occl commission: interrupted; run it again to write {out}\n"
+    assert stdout == "" and not (out / "index.html").exists()
