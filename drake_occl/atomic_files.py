@@ -8,6 +8,8 @@ and nothing that is not ours is ever written through or replaced.
   ``--html``, ``--map``): a FIFO, a terminal, ``/dev/null`` or ``/dev/stdout``
   (or a link to one of them) is written in place as a stream; anything else as
   write_atomic writes it.
+- :func:`output_lines`: such a file written line by line as a run goes (replay's
+  decisions), published by a rename when the run ends or is interrupted.
 - :func:`publish_files`: the files of one result (a commissioning report, an
   optimization's results) moved into their folder together, the entry files
   (``index.html``, ``pareto.json``) removed first and moved in last, with a
@@ -16,6 +18,7 @@ and nothing that is not ours is ever written through or replaced.
   never replaced nor deleted: :func:`check_own_files` refuses it up front.
 """
 
+import contextlib
 import errno
 import hashlib
 import json
@@ -91,6 +94,44 @@ def write_output(path, data):
             os.close(fd)
     except OSError as error:
         raise _named(error, path) from None
+
+
+@contextlib.contextmanager
+def output_lines(path):
+    """A text file object for a file the user named, written as a run goes: a
+    stream is appended to in place; anything else is written into a temporary
+    file beside ``path``, flushed by the caller after each line, and renamed onto
+    ``path`` when the block ends, also on Ctrl-C, so that the lines written so far
+    are kept and a reader never sees half a file. Refuses what write_atomic refuses."""
+    path = Path(path)
+    if _is_stream(path):
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        with open(path, "a", encoding="utf-8") as stream:
+            yield stream
+        return
+    reason = _not_a_plain_file(path)
+    if reason:
+        raise InputError(path, None, f"{reason}; it is never replaced nor written through: "
+                         "name another path")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as error:
+        raise _named(error, path) from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as lines:
+            yield lines
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except OSError as error:
+        Path(tmp).unlink(missing_ok=True)
+        raise _named(error, path) from None
+    finally:
+        if Path(tmp).exists():
+            os.replace(tmp, path)  # interrupted: the lines so far, whole
 
 
 def unwritable_reason(path) -> str | None:
