@@ -212,25 +212,33 @@ def tag_joint_name_poses(text) -> str:
 
     Drake's loader reads an untagged mapping as the first type of a Union (here
     the list of positions); the tag, put after the instance name's colon, picks
-    the map and keeps every line where it was (error messages give lines).
+    the map and keeps every line where it was (error messages give lines). A map
+    given by an alias (``*joints``) is tagged where its anchor (``&joints``) is, once:
+    the alias takes the anchored node, tag and all.
     """
     root = yaml.compose(text)
     if not isinstance(root, yaml.MappingNode):
         return text
     top = {key.value: value for key, value in root.value}
-    poses = [pose for _, pose in getattr(top.get("named_poses"), "value", [])]
-    for entry in getattr(top.get("scenarios"), "value", []):
-        for key, value in entry.value if isinstance(entry, yaml.MappingNode) else ():
+    poses = [pose for _, pose in _entries(top.get("named_poses"), yaml.MappingNode)]
+    for entry in _entries(top.get("scenarios"), yaml.SequenceNode):
+        for key, value in _entries(entry, yaml.MappingNode):
             if key.value == "poses" and isinstance(value, yaml.SequenceNode):
                 poses += value.value
-    marks = []
+    marks = set()  # a pose given by an alias repeats its key nodes, hence the set
     for pose in poses:
-        for key, value in pose.value if isinstance(pose, yaml.MappingNode) else ():
-            if isinstance(value, yaml.MappingNode) and value.tag == _YAML_MAP:
-                marks.append(text.index(":", key.end_mark.index) + 1)
+        for key, value in _entries(pose, yaml.MappingNode):
+            anchored_here = value.start_mark.index > key.end_mark.index  # not an alias
+            if isinstance(value, yaml.MappingNode) and value.tag == _YAML_MAP and anchored_here:
+                marks.add(text.index(":", key.end_mark.index) + 1)
     for mark in sorted(marks, reverse=True):
         text = text[:mark] + " !dict" + text[mark:]
     return text
+
+
+def _entries(node, kind):
+    """A YAML node's items where it is a node of ``kind``, else none."""
+    return node.value if isinstance(node, kind) else []
 
 
 def _resolve_package_xmls(scenario, folder, source):
@@ -266,7 +274,7 @@ def _check(scenario, max_voxels):
     _check_box(src, "workspace", ws.min, ws.max)
     size = validation.number(src, "workspace.voxel_size", ws.voxel_size, "m", above=0)
     check_voxel_budget(src, "workspace.voxel_size", ws.min, ws.max, size, max_voxels)
-    for field, region in _named_entries(src, "critical_regions", scenario.critical_regions):
+    for field, region in _named__entries(src, "critical_regions", scenario.critical_regions):
         _check_box(src, field, region.min, region.max)
         validation.number(src, f"{field}.min_covered", region.min_covered, at_least=0,
                           at_most=1)
@@ -294,7 +302,7 @@ def _check(scenario, max_voxels):
     validation.integer(src, "optimizer.refine_cameras", opt.refine_cameras, at_least=0)
 
 
-def _named_entries(src, list_field, entries):
+def _named__entries(src, list_field, entries):
     """Yields (field, entry) of a list whose entries need unique, non-empty names."""
     names = set()
     for i, entry in enumerate(entries):
@@ -355,7 +363,7 @@ def _check_placement(src, placement):
 
 def _check_pose_scenarios(scenario):
     src = scenario.source
-    for field, entry in _named_entries(src, "scenarios", scenario.scenarios):
+    for field, entry in _named__entries(src, "scenarios", scenario.scenarios):
         if entry.aggregate not in ("worst", "mean"):
             raise InputError(
                 src, f"{field}.aggregate", f"expected 'worst' or 'mean', got '{entry.aggregate}'")

@@ -5,21 +5,35 @@ says where: :func:`load_typed` then walks the document's YAML nodes along the
 schema, loading each value alone in its place, and names the innermost field
 that fails (``workspace.voxel_size``, ``scenarios[1].random.seed``), its line,
 and what kind of value the schema expects there.
+
+Before Drake's loader sees a document, :func:`compose_checked` refuses what it
+would take silently or not survive: a key given twice in one mapping (YAML keeps
+the last), nesting deeper than ``MAX_DEPTH`` (composing recurses per level),
+aliases expanding to more than ``MAX_VALUES`` values, and text that is not
+printable UTF-8: a lone surrogate (``"\\ud800"``) or a control character in any
+key or value, names included (the one place the name policy is checked).
 """
 
 import dataclasses
 import re
 import types
 import typing
+import unicodedata
 from pathlib import Path
 
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_occl.errors import InputError
+from drake_occl.plain_text import escaped
 
 _MAP = "tag:yaml.org,2002:map"
 _SEQ = "tag:yaml.org,2002:seq"
+# The deepest nesting of lists and mappings a file may have (ours need about 6).
+MAX_DEPTH = 100
+# The most values a document may expand to through its aliases (a "billion laughs"
+# document of a few lines expands to billions).
+MAX_VALUES = 1_000_000
 
 
 def load_typed(path, schema, defaults=None, prepare=None):
@@ -50,14 +64,12 @@ def load_typed_data(text, schema, source, defaults=None, prepare=None):
     loader cannot tell apart alone); text it cannot parse is loaded as it is, for
     the loader's error.
     """
+    compose_checked(text, source)
     if prepare is not None:
-        try:
-            text = prepare(text)
-        except Exception:  # malformed YAML: Drake's loader says what is wrong below
-            pass
+        text = prepare(text)
     try:
         root = yaml.compose(text)
-    except yaml.YAMLError as error:
+    except yaml.YAMLError as error:  # ``prepare`` made text that does not parse
         raise InputError(source, None, _syntax_message(error)) from None
     keys = ", ".join(_fields(schema))
     if root is None:
@@ -72,6 +84,87 @@ def load_typed_data(text, schema, source, defaults=None, prepare=None):
             root, schema, None, lambda n: _load_error(schema, n), error)
         message = expected or _leaf_message(leaf_error, node)
         raise InputError(source, field, f"{message} (line {node.start_mark.line + 1})") from None
+
+
+def compose_checked(text, source):
+    """The root node of the YAML text ``text`` (None if empty), checked as the module
+    says; raises InputError naming ``source``, the field and its lines."""
+    try:
+        depth = 0
+        for event in yaml.parse(text):  # the parser keeps no Python stack per level
+            if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+                depth += 1
+                if depth > MAX_DEPTH:
+                    raise InputError(source, None, f"line {event.start_mark.line + 1}: nested "
+                                     f"deeper than {MAX_DEPTH} lists and mappings")
+            elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+                depth -= 1
+        root = yaml.compose(text)
+    except yaml.YAMLError as error:
+        raise InputError(source, None, _syntax_message(error)) from None
+    if root is not None:
+        _check_node(root, None, source, {})
+    return root
+
+
+def _check_node(node, field, source, sizes):
+    """How many values ``node`` expands to; checks its text and keys on first sight.
+
+    ``sizes``: {id(node): expanded size} of the nodes seen (aliases repeat nodes).
+    """
+    if id(node) in sizes:
+        return sizes[id(node)]
+    sizes[id(node)] = 1  # an alias of a node that holds itself counts it once
+    if isinstance(node, yaml.ScalarNode):
+        _check_text(node, field, source)
+        return 1
+    size = 1
+    if isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            size += _check_node(item, f"{field or ''}[{i}]", source, sizes)
+    else:
+        lines = {}
+        for key, value in node.value:
+            sub = _key_field(field, key)
+            size += _check_node(key, sub, source, sizes) + _check_node(value, sub, source, sizes)
+            if isinstance(key, yaml.ScalarNode):
+                if key.value in lines:
+                    raise InputError(source, sub, f"the key is given twice ("
+                                     f"{_places(lines[key.value], key.start_mark)}); keep one: "
+                                     "YAML would keep the last silently")
+                lines[key.value] = key.start_mark
+    if size > MAX_VALUES:
+        raise InputError(source, field, f"expands to more than {MAX_VALUES:,} values through "
+                         f"its aliases (line {node.start_mark.line + 1})")
+    sizes[id(node)] = size
+    return size
+
+
+def _places(first, second):
+    """"lines 3 and 5", or "line 3, columns 8 and 20" of two marks."""
+    if first.line == second.line:
+        return f"line {first.line + 1}, columns {first.column + 1} and {second.column + 1}"
+    return f"lines {first.line + 1} and {second.line + 1}"
+
+
+def _key_field(field, key):
+    name = escaped(key.value) if isinstance(key, yaml.ScalarNode) else "<key>"
+    return f"{field}.{name}" if field else name
+
+
+def _check_text(node, field, source):
+    """Refuses a scalar holding a lone surrogate (no UTF-8 text can) or a control
+    character: no name or text of ours needs one, and printed they forge lines."""
+    for c in node.value:
+        category = unicodedata.category(c)
+        if category == "Cs":
+            problem = f"is not valid UTF-8 text: a lone surrogate '{escaped(c)}'"
+        elif category == "Cc":
+            problem = (f"holds the control character '{escaped(c)}': names and texts are "
+                       "printable characters only")
+        else:
+            continue
+        raise InputError(source, field, f"{problem} (line {node.start_mark.line + 1})")
 
 
 def first_line(error):
@@ -113,13 +206,19 @@ def _load_error(schema, node):
 
 
 def _describe(node):
-    if node.tag == _MAP:
-        return "a mapping"
-    if node.tag == _SEQ:
-        return "a list"
+    """What a node holds, in a user's words: "a list of 2 items", "a mapping with the
+    keys a, b", "'fine'", "nothing"; a tag of its own is named."""
+    tag = "" if node.tag.startswith("tag:yaml.org,2002:") else f" tagged {escaped(node.tag)}"
+    if isinstance(node, yaml.MappingNode):
+        keys = [escaped(k.value) for k, _ in node.value if isinstance(k, yaml.ScalarNode)]
+        shown = ", ".join(keys[:5]) + (", ..." if len(keys) > 5 else "")
+        return f"a mapping with the keys {shown}{tag}" if keys else f"an empty mapping{tag}"
+    if isinstance(node, yaml.SequenceNode):
+        count = len(node.value)
+        return f"a list of {count} item{'s' * (count != 1)}{tag}"
     if node.tag == "tag:yaml.org,2002:null" or node.value == "":
-        return "nothing"
-    return f"'{node.value}'"
+        return f"nothing{tag}"
+    return f"'{escaped(node.value)}'{tag}"
 
 
 # Drake's words for a value of the wrong type, and ours for what it expected.
@@ -134,6 +233,28 @@ def _alternatives(hint):
     return [hint]
 
 
+def _kind(hint):
+    """The kind of YAML node a type loads from: "mapping", "list" or "scalar"."""
+    origin = typing.get_origin(hint)
+    if origin is dict or (isinstance(hint, type) and _fields(hint)):
+        return "mapping"
+    return "list" if origin is list else "scalar"
+
+
+def _expectation(hint):
+    """A value of type ``hint`` in a user's words: "a mapping", "a list", "a number"."""
+    kind = _kind(hint)
+    if kind != "scalar":
+        return f"a {kind}"
+    return _KINDS.get(getattr(hint, "__name__", ""), "a single value")
+
+
+def _kind_of_node(node):
+    if isinstance(node, yaml.MappingNode):
+        return "mapping"
+    return "list" if isinstance(node, yaml.SequenceNode) else "scalar"
+
+
 def _locate(node, hint, field, probe, error):
     """(field, node, message or None, error) of the innermost value that fails to load.
 
@@ -144,12 +265,20 @@ def _locate(node, hint, field, probe, error):
     """
     kinds = _alternatives(hint)
     if len(kinds) != 1:
-        return field, node, None, error
+        fitting = [k for k in kinds if _kind(k) == _kind_of_node(node)]
+        expected = (f"expected {' or '.join(dict.fromkeys(map(_expectation, kinds)))}, got "
+                    f"{_describe(node)}")
+        if len(fitting) > 1:
+            return field, node, None, error
+        located = fitting and _locate(node, fitting[0], field, probe, error)
+        if not located or (located[2] is None and isinstance(node, yaml.ScalarNode)):
+            return field, node, expected, error
+        return located
     hint = kinds[0]
     origin = typing.get_origin(hint)
     fields = _fields(hint) if isinstance(hint, type) else {}
     if fields:
-        if node.tag != _MAP:
+        if not isinstance(node, yaml.MappingNode):
             return field, node, (f"expected a mapping with the keys {', '.join(fields)}, got "
                                  f"{_describe(node)}"), error
         for key, value in node.value:
@@ -163,8 +292,10 @@ def _locate(node, hint, field, probe, error):
                 return sub, key, f"unknown key (expected one of {', '.join(fields)})", failed
             return _locate(value, fields[key.value], sub, probe_key, failed)
     elif origin is list:
-        if node.tag != _SEQ:
+        if not isinstance(node, yaml.SequenceNode):
             return field, node, f"expected a list, got {_describe(node)}", error
+        if not node.tag.startswith("tag:yaml.org,2002:"):
+            return field, node, f"expected a list without a tag, got {_describe(node)}", error
         for i, item in enumerate(node.value):
             def probe_item(n):
                 return probe(yaml.SequenceNode(_SEQ, [n]))
@@ -173,7 +304,7 @@ def _locate(node, hint, field, probe, error):
                 return _locate(item, typing.get_args(hint)[0], f"{field}[{i}]", probe_item,
                                failed)
     elif origin is dict:
-        if node.tag != _MAP:
+        if not isinstance(node, yaml.MappingNode):
             return (field, node, f"expected a mapping of names to values, got {_describe(node)}",
                     error)
         for key, value in node.value:
@@ -183,7 +314,7 @@ def _locate(node, hint, field, probe, error):
             if failed is not None:
                 return _locate(value, typing.get_args(hint)[1], f"{field}.{key.value}",
                                probe_entry, failed)
-    elif hint in (int, float) and node.tag in (_MAP, _SEQ):
+    elif hint in (int, float) and not isinstance(node, yaml.ScalarNode):
         return field, node, f"expected a number, got {_describe(node)}", error
     return field, node, None, error
 

@@ -1,9 +1,12 @@
+import textwrap
+
 import numpy as np
 import pytest
 
 from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.errors import InputError
 from drake_occl.poses import PoseResolver, RandomPoseSampler, scenario_poses
+from drake_occl.scenario import load_scenario
 
 ARM = "package://drake_occl_models/industrial_arm.sdf"
 
@@ -25,7 +28,11 @@ named_poses:
 
 
 def cell_and_scenario(load_cell, scenarios):
-    scenario = load_cell(TWO_ARMS + scenarios)
+    """The two-arm cell with ``scenarios`` (YAML) loaded over it: its keys merge into
+    the cell's (a key given twice in one text is an error)."""
+    scenario = load_cell(TWO_ARMS)
+    if scenarios.strip():
+        scenario = load_scenario(data=textwrap.dedent(scenarios), defaults=scenario)
     return build_cell_diagram(scenario, []), scenario
 
 

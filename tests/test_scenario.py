@@ -99,3 +99,24 @@ def test_bad_values_name_file_and_field(write_cell, text, field, words):
 def test_missing_file(tmp_path):
     with pytest.raises(InputError, match="no such scenario file"):
         load_scenario(filename=tmp_path / "nope.yaml")
+
+
+def test_joint_name_poses_take_anchors_aliases_and_merge_keys(load_cell, cell_yaml):
+    from drake_occl.cell_diagram import build_cell_diagram
+    from drake_occl.poses import scenario_poses
+    scenario = load_cell(cell_yaml(named_poses="""
+  ready: {arm: &bent {joint_2: 0.4}}
+  again: {arm: *bent}
+  whole: &whole
+    arm:
+      joint_3: -0.3
+  more: {arm: {<<: *bent, joint_5: 1.2}}""",
+                                  scenarios="[{name: s, poses: [ready, again, *whole, "
+                                            "{arm: *bent}, more]}]"))
+    assert scenario.named_poses["again"] == {"arm": {"joint_2": 0.4}}
+    cell = build_cell_diagram(scenario, [])
+    arm = cell.plant.GetModelInstanceByName("arm")
+    positions = [cell.plant.GetPositionsFromArray(arm, p.q).tolist()
+                 for p in scenario_poses(cell, scenario)["s"]]
+    assert positions == [[0, 0.4, 0, 0, 0, 0], [0, 0.4, 0, 0, 0, 0], [0, 0, -0.3, 0, 0, 0],
+                         [0, 0.4, 0, 0, 0, 0], [0, 0.4, 0, 0, 1.2, 0]]
