@@ -19,6 +19,7 @@ from drake_occl import validation
 from drake_occl.errors import InputError, VoxelBudgetError
 from drake_occl.model_packages import set_command_line_packages
 from drake_occl.path_guard import DEFAULT_MARGIN
+from drake_occl.plain_text import escaped, plain_output
 from drake_occl.voxel_grid import DEFAULT_MAX_VOXELS
 
 # The scenario fields that options override: a library error naming the field is
@@ -30,7 +31,7 @@ class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors are one line, as every other error."""
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: {escaped(message)} (see {self.prog} --help)\n")
 
 
 def _option(convert, words, check, *args, **bounds):
@@ -635,7 +636,13 @@ def _message(error, args):
 
 
 def main(argv=None):
-    """Runs a command; returns its exit status (usage errors and --help included)."""
+    """Runs a command; returns its exit status (usage errors and --help included).
+    What it prints is plain text (plain_text.py): names never act as control sequences."""
+    with plain_output():
+        return _main(argv)
+
+
+def _main(argv):
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exit:  # argparse exits after printing its one line or the help
@@ -644,10 +651,10 @@ def main(argv=None):
         set_command_line_packages(args.package)
         return args.run(args)
     except InputError as error:
-        print(f"drake-occl {args.command}: {_message(error, args)}", file=sys.stderr)
+        print(f"drake-occl {args.command}: {escaped(_message(error, args))}", file=sys.stderr)
         return 2
     except OSError as error:  # an output path that cannot be written
-        print(f"drake-occl {args.command}: {error}", file=sys.stderr)
+        print(f"drake-occl {args.command}: {escaped(error)}", file=sys.stderr)
         return 2
 
 

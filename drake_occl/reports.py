@@ -1,4 +1,10 @@
-"""Coverage results as the JSON of ``detect --json`` and as tables for people."""
+"""Coverage results as the JSON of ``detect --json`` and as tables for people.
+
+The tables show names (scenarios, poses, regions, cameras, files) as plain text
+(plain_text.py): a name cannot add a row, a column or a control sequence.
+"""
+
+from drake_occl.plain_text import escaped, markdown_cell
 
 
 def detection_json(grid, results) -> dict:
@@ -33,7 +39,7 @@ def detection_table(grid, results) -> str:
               f"{'out of sight m3':>17}{'uncovered %':>13}  critical covered")
     for r in results:
         s = r.summary
-        lines += ["", f"scenario {r.name} ({r.aggregate} of {len(r.poses)} poses): "
+        lines += ["", f"scenario {escaped(r.name)} ({r.aggregate} of {len(r.poses)} poses): "
                       f"uncovered {s.uncovered_m3:.3f} m3 = {s.uncovered_pct:.2f} %", header]
         for p in r.poses:
             lines.append(_row(p.pose, p.stats, p.depth))
@@ -43,9 +49,9 @@ def detection_table(grid, results) -> str:
 
 def _row(name, s, depth):
     """A table row; ``depth`` (M,) coverage depth [m3] (column k = 2: 0 for one camera)."""
-    critical = ", ".join(f"{k} {100 * v:.1f} %" for k, v in s.critical.items()) or "-"
+    critical = ", ".join(f"{escaped(k)} {100 * v:.1f} %" for k, v in s.critical.items()) or "-"
     by_two = depth[1] if len(depth) > 1 else 0.0
-    return (f"{name:<22}{s.covered_m3:>11.3f}{by_two:>10.3f}{s.occluded_m3:>13.3f}"
+    return (f"{escaped(name):<22}{s.covered_m3:>11.3f}{by_two:>10.3f}{s.occluded_m3:>13.3f}"
             f"{s.out_of_sight_m3:>17.3f}{s.uncovered_pct:>13.2f}  {critical}")
 
 
@@ -106,7 +112,8 @@ def table1_text(rows, markdown=False) -> str:
                        f"{max(f['worst_uncovered_pct'] for f in figures):.2f}")
         table.append(row)
     if markdown:
-        lines = ["| " + " | ".join(row) + " |" for row in table]
+        lines = ["| " + " | ".join(map(markdown_cell, row)) + " |" for row in table]
         return "\n".join([lines[0], "|" + "---|" * len(header), *lines[1:]])
+    table = [[escaped(cell) for cell in row] for row in table]
     widths = [max(len(row[k]) for row in table) for k in range(len(header))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)) for row in table)

@@ -1,11 +1,14 @@
 """drake-occl report: Table I of the paper for a set of layouts."""
 
 import json
+import re
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from drake_occl.cli import main
+from drake_occl.reports import detection_table
 
 LAYOUTS = {
     "good": "cameras:\n"
@@ -163,3 +166,39 @@ def test_mounting_tolerance_perturbs_within_bounds_and_reports_the_draws(files, 
                        ("0.02,90", "at most 45 deg")):
         status, _, err = run(capsys, cell, *layouts[:2], f"--tolerance={bad}")
         assert status == 2 and words in err and "Traceback" not in err
+
+
+# A file name may hold anything but "/" and NUL: here a terminal title sequence, a
+# line break that would start a forged row, and column breaks.
+HOSTILE = "x\x1b]0;retitled\x07|y\n| forged | 0 |"
+
+
+def test_names_cannot_forge_rows_columns_or_control_sequences(files, tmp_path, capsys):
+    cell, layouts = files
+    hostile = tmp_path / f"{HOSTILE}.yaml"
+    hostile.write_text(LAYOUTS["one"])
+    for output in ("--markdown", None):
+        status, out, _ = run(capsys, cell, *layouts[:2], "--layout", str(hostile),
+                             "--random-poses", "0", *filter(None, [output]))
+        assert status == 0
+        assert not any(c in out for c in "\x1b\x07\r")
+        lines = out.strip().splitlines()
+        assert len(lines) == (2 + 2 if output else 1 + 2)  # header (and rule), two layouts
+        assert "x\\x1b]0;retitled\\x07" in lines[-1] and "\\n" in lines[-1]
+        if output:  # every row has the header's columns; the name's | are escaped
+            columns = [len(re.split(r"(?<!\\)\|", line)) for line in lines]
+            assert len(set(columns)) == 1, lines
+            assert "y\\n\\| forged \\| 0 \\|.yaml" in lines[-1]
+
+
+def test_detection_table_escapes_every_name():
+    stats = SimpleNamespace(covered_m3=1.0, occluded_m3=0.5, out_of_sight_m3=0.5,
+                            uncovered_m3=1.0, uncovered_pct=50.0, critical={"r\n= worst": 1.0})
+    pose = SimpleNamespace(pose="p\x1b[2J", stats=stats, depth=[1.0])
+    result = SimpleNamespace(name="s\nscenario t", aggregate="worst", poses=[pose],
+                             summary=stats, summary_depth=[1.0])
+    grid = SimpleNamespace(min=np.zeros(3), max=np.ones(3), volume=1.0, count=8, size=0.5)
+    lines = detection_table(grid, [result]).splitlines()
+    assert len(lines) == 6 and not any("\x1b" in line for line in lines)
+    assert lines[2].startswith("scenario s\\nscenario t (worst of 1 poses)")
+    assert lines[4].startswith("p\\x1b[2J ") and lines[4].endswith("r\\n= worst 100.0 %")
