@@ -3,7 +3,8 @@
 Each map shades every (x, y) column of the voxel grid by the share of its
 volume that is occluded (magenta) or out of sight (grey), and marks the
 cameras and the critical regions, so a cell designer sees at a glance which
-parts of the cell a layout leaves unwatched.
+parts of the cell a layout leaves unwatched. Names (scenarios, poses) are drawn as
+plain text: a ``$`` is no mathtext.
 """
 
 import matplotlib
@@ -14,6 +15,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
 from drake_occl.occlusion_kernel import OCCLUDED, OUT_OF_SIGHT  # noqa: E402
+from drake_occl.plain_text import PLAIN_TEXT_RC  # noqa: E402
 
 
 def column_fractions(grid, labels):
@@ -63,6 +65,11 @@ def worst_pose_panels(results) -> list:
 def save_coverage_maps(path, grid, panels, cameras=(), regions=()):
     """Writes the maps, one per (title, labels) panel, to a picture file (its format
     from the name) or to a binary file object (PNG)."""
+    with plt.rc_context(PLAIN_TEXT_RC):
+        _save_coverage_maps(path, grid, panels, cameras, regions)
+
+
+def _save_coverage_maps(path, grid, panels, cameras, regions):
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), squeeze=False)
     for ax, (title, labels) in zip(axes[0], panels):
         draw_coverage_map(ax, grid, labels, cameras, regions, title)

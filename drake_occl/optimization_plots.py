@@ -1,4 +1,7 @@
-"""Pictures of an optimization: the Pareto front and the convergence history."""
+"""Pictures of an optimization: the Pareto front and the convergence history.
+
+Names (scenarios, layout files) are drawn as plain text: a ``$`` is no mathtext.
+"""
 
 import itertools
 
@@ -8,10 +11,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from drake_occl.plain_text import PLAIN_TEXT_RC  # noqa: E402
+
 
 def save_pareto_plot(path, pareto):
     """The front (pairwise for three or more objectives), the selected solution and
     the manual baselines, in uncovered percent per scenario."""
+    with plt.rc_context(PLAIN_TEXT_RC):
+        _save_pareto_plot(path, pareto)
+
+
+def _save_pareto_plot(path, pareto):
     names = pareto["objectives"]
     points = np.array([[s["uncovered_pct"][n] for n in names] for s in pareto["solutions"]])
     feasible = np.array([s["feasible"] for s in pareto["solutions"]])
@@ -48,6 +58,11 @@ def save_pareto_plot(path, pareto):
 
 def save_convergence_plot(path, history, names):
     """Best uncovered percent per objective and the hypervolume, per evaluation count."""
+    with plt.rc_context(PLAIN_TEXT_RC):
+        _save_convergence_plot(path, history, names)
+
+
+def _save_convergence_plot(path, history, names):
     evaluations = [row["evaluations"] for row in history]
     fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.6))
     for name in names:
