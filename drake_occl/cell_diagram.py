@@ -54,7 +54,8 @@ class CellSystems:
         scenario: the Scenario it was made from.
         plant, scene_graph: the Drake systems (named ``plant``, ``scene_graph``; a
             kinematic cell's plant is not in the diagram).
-        sensors: the ``RgbdSensor`` of each camera, in order, named after it.
+        sensors: the ``RgbdSensor`` of each camera, in order, named
+            ``sensor_name(camera)``.
         camera_names: their names.
         camera_model: the DepthCameraModel at detection resolution.
         robots: names of the model instances that are robots: positions, all within
@@ -78,6 +79,12 @@ class CellSystems:
         """Mounts the cameras for good: each new context starts with these poses."""
         for sensor, X_WD in zip(self.sensors, X_WDs, strict=True):
             sensor.set_default_X_PB(X_WD @ self.X_BD.inverse())
+
+
+def sensor_name(camera_name) -> str:
+    """The builder's name for a camera's RgbdSensor: prefixed, so that no camera name
+    ("occlusion_detector", "plant") takes the name of another system of the diagram."""
+    return f"camera_{camera_name}"
 
 
 def add_cell(builder, scenario, camera_names, *, extra_directives=(), kinematic=False,
@@ -124,8 +131,8 @@ def add_cell(builder, scenario, camera_names, *, extra_directives=(), kinematic=
         if not scene_graph.HasRenderer(renderer):
             scene_graph.AddRenderer(renderer, _make_vtk_engine(scenario))
     for name in camera_names:
-        sensor = builder.AddNamedSystem(
-            name, RgbdSensor(scene_graph.world_frame_id(), RigidTransform(), depth_camera))
+        sensor = builder.AddNamedSystem(sensor_name(name), RgbdSensor(
+            scene_graph.world_frame_id(), RigidTransform(), depth_camera))
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
         sensors.append(sensor)
     return CellSystems(

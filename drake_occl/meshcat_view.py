@@ -10,10 +10,12 @@ asked), and for a simulation ``/guard/<motion>`` (the swept volume: red when the
 guard warned, green when clear). One frame of voxels is visible at a time.
 Coloured by camera count (``inspect --by-cameras``), a frame holds
 ``/voxels/<frame>/seen_by_<k>`` clouds instead: the voxels k cameras cover
-(CAMERA_COUNT_COLOURS), with a legend in the saved page.
+(CAMERA_COUNT_COLOURS), with a legend in the saved page. Names enter paths through
+:func:`path_element`: each name is one element of its own path.
 """
 
 import contextlib
+import logging
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, Rgba
@@ -32,9 +34,22 @@ CAMERA_COUNT_COLOURS = [(0.5, 0.5, 0.5), (0.9, 0.1, 0.1), (1.0, 0.6, 0.0), (0.1,
 POSE_SECONDS = 1.0
 
 
+def path_element(name) -> str:
+    """``name`` as one element of a Meshcat path, "%" and "/" percent-encoded: a "/"
+    would nest the path ("a/b") or vanish ("a/" is "a"), one frustum hiding another."""
+    return str(name).replace("%", "%25").replace("/", "%2F")
+
+
 def start_meshcat() -> Meshcat:
-    """Drake's Meshcat server, bound to localhost."""
-    return Meshcat(MeshcatParams(host="localhost"))
+    """Drake's Meshcat server, bound to localhost, started without Drake's log line
+    (the command line says the address where it serves)."""
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
+    try:
+        return Meshcat(MeshcatParams(host="localhost"))
+    finally:
+        drake_log.setLevel(level)
 
 
 def look_at_workspace(meshcat, grid):
@@ -70,7 +85,7 @@ def draw_cameras(meshcat, layout, camera_model, length=0.6):
         apex = X_WC.translation()
         start = np.array([apex] * 4 + list(corners)).T
         end = np.array(list(corners) + list(np.roll(corners, -1, axis=0))).T
-        meshcat.SetLineSegments(f"/cameras/{camera.name}", start, end, 2.0,
+        meshcat.SetLineSegments(f"/cameras/{path_element(camera.name)}", start, end, 2.0,
                                 Rgba(0.9, 0.2, 0.1, 1.0))
 
 
@@ -86,8 +101,8 @@ def draw_box(meshcat, path, lo, hi, rgba):
 
 def draw_regions(meshcat, regions):
     for region in regions:
-        draw_box(meshcat, f"/critical_regions/{region.name}", region.min, region.max,
-                 Rgba(0.1, 0.3, 1.0, 1.0))
+        draw_box(meshcat, f"/critical_regions/{path_element(region.name)}", region.min,
+                 region.max, Rgba(0.1, 0.3, 1.0, 1.0))
 
 
 def draw_voxels(meshcat, path, grid, labels, show_covered=False, mask=None):
@@ -169,7 +184,7 @@ def show_poses(meshcat, scenario, layout, pose_sets, show_covered=False, counts=
             station.GetInputPort("positions").FixValue(context, pose.q)
             station.ExecuteForcedEvents(context)  # a frame: classify, then publish
             labels = station.GetOutputPort("labels").Eval(context)
-            path = f"/voxels/{k:03d}_{name}_{pose.name}"
+            path = f"/voxels/{path_element(f'{k:03d}_{name}_{pose.name}')}"
             if counts is None:
                 points += draw_voxels(meshcat, path, detector.grid, labels, show_covered)
             else:
@@ -202,7 +217,8 @@ def show_run(meshcat, layout, scenario, frames, detector, guard, decisions, max_
         if decision is None:  # the plan's duration ended before this motion
             continue
         rgb = (1.0, 0.1, 0.1) if decision.decision == "warn" else (0.1, 0.9, 0.2)
-        path = f"/guard/{index:02d}_{motion.robot}_{motion.name}_{decision.decision}"
+        path = "/guard/" + path_element(
+            f"{index:02d}_{motion.robot}_{motion.name}_{decision.decision}")
         draw_points(meshcat, path, grid.centres_of(np.flatnonzero(guard.swept[index])),
                     rgb, grid.size * 0.6)
         meshcat.SetProperty(path, "visible", False, 0.0)

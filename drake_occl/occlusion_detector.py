@@ -20,6 +20,7 @@ from pydrake.common.value import AbstractValue, Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
+from drake_occl.cell_diagram import sensor_name
 from drake_occl.coverage import CoverageCalculator
 from drake_occl.depth_camera import DepthCameraModel
 from drake_occl.layout import camera_transform
@@ -110,7 +111,7 @@ class OcclusionDetector(LeafSystem):
         work space, critical regions and frame rate; returns it.
 
         With ``connect_sensors``, each camera's ``RgbdSensor`` (the builder's
-        system named after the camera) is connected by port names:
+        system named ``sensor_name(camera)``) is connected by port names:
         ``depth_image_32f`` to ``<camera>.depth_image``. Otherwise the inputs are
         left for the caller to connect or export (recorded images).
         """
@@ -122,7 +123,7 @@ class OcclusionDetector(LeafSystem):
         if connect_sensors:
             systems = {system.get_name(): system for system in builder.GetSystems()}
             for camera in detector.camera_names:
-                builder.Connect(systems[camera].GetOutputPort("depth_image_32f"),
+                builder.Connect(systems[sensor_name(camera)].GetOutputPort("depth_image_32f"),
                                 detector.GetInputPort(f"{camera}.depth_image"))
         return detector
 

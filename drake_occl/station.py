@@ -24,7 +24,7 @@ cell is not a system of the diagram (it has no dynamics to integrate).
 from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_occl.cell_diagram import add_cell
+from drake_occl.cell_diagram import add_cell, sensor_name
 from drake_occl.errors import InputError
 from drake_occl.layout import camera_transform
 from drake_occl.occlusion_detector import OcclusionDetector
@@ -64,8 +64,9 @@ def make_occlusion_cell(scenario, layout, *, depth_source="render", meshcat=None
     builder.ExportInput(cell.positions_input, "positions")
     for name in names:
         if rendered:
-            builder.ExportOutput(builder.GetSubsystemByName(name).GetOutputPort("depth_image_32f"),
-                                 f"{name}.depth_image")
+            builder.ExportOutput(
+                builder.GetSubsystemByName(sensor_name(name)).GetOutputPort("depth_image_32f"),
+                f"{name}.depth_image")
         else:
             builder.ExportInput(detector.GetInputPort(f"{name}.depth_image"),
                                 f"{name}.depth_image")

@@ -48,3 +48,23 @@ def test_moving_a_camera_in_the_context_reuses_the_diagram(cell):
     pooled = cell.pooled_depths(context)
     assert [p.shape for p in pooled] == [(87, 116)] * 2
     assert pooled[0].min() == pytest.approx(3.0 - TOP, abs=1e-3)
+
+
+def test_cameras_may_take_the_names_of_the_diagrams_systems(load_cell, cell_yaml):
+    # Each RgbdSensor is named sensor_name(camera): a camera called
+    # "occlusion_detector" was connected to the detector itself.
+    from drake_occl.layout import CameraPose, Layout
+    from drake_occl.station import make_occlusion_cell
+    scenario = load_cell(cell_yaml())
+
+    def labels(names):
+        layout = Layout([CameraPose(name=n, position=[1.0 + k, 1.0, 2.0], yaw_deg=0,
+                                    pitch_deg=80) for k, n in enumerate(names)])
+        station = make_occlusion_cell(scenario, layout)
+        context = station.CreateDefaultContext()
+        station.GetInputPort("positions").FixValue(context, [3.1, 0, 0, 0, 1.57, 0])
+        station.ExecuteForcedEvents(context)
+        return station.GetOutputPort("labels").Eval(context)
+    reserved = labels(["occlusion_detector", "plant", "scene_graph"])
+    np.testing.assert_array_equal(reserved, labels(["a", "b", "c"]))
+    assert (reserved == 2).any()  # some voxels covered

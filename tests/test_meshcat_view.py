@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
+from drake_occl.depth_camera import DepthCameraModel
+from drake_occl.layout import CameraPose, Layout
+from drake_occl.meshcat_view import draw_cameras, path_element, start_meshcat
 from tests.browser import LAYOUT, chromium, needs_chromium, scene_tree
 
 # .ci/run installs Debian's chromium; elsewhere the browser tests say what is missing.
-pytestmark = needs_chromium
 
 
 def screenshot_is_a_picture(url, tmp_path):
@@ -35,6 +37,7 @@ def cell(write_cell, cell_yaml, tmp_path):
     return write_cell(cell_yaml()), tmp_path / "layout.yaml"
 
 
+@needs_chromium
 def test_inspect_saves_a_static_page_with_voxels_and_frusta(cell, tmp_path):
     scenario, layout = cell
     page = tmp_path / "inspect.html"
@@ -47,6 +50,7 @@ def test_inspect_saves_a_static_page_with_voxels_and_frusta(cell, tmp_path):
     assert screenshot_is_a_picture(page.as_uri(), tmp_path)
 
 
+@needs_chromium
 def test_simulate_saves_an_animation_with_the_guard(cell, tmp_path):
     scenario, layout = cell
     plan = tmp_path / "plan.yaml"
@@ -72,6 +76,7 @@ def serving_url(log, server, timeout=120):
     return None
 
 
+@needs_chromium
 def test_inspect_serves_a_live_page(cell, tmp_path):
     scenario, layout = cell
     # Its stderr goes to a file, not a pipe: a server blocked on a full pipe would not
@@ -100,6 +105,7 @@ def test_inspect_serves_a_live_page(cell, tmp_path):
 
 
 @pytest.mark.slow  # about 15 s: a station run and two browser loads
+@needs_chromium
 def test_inspect_colours_voxels_by_camera_count_with_a_legend(cell, tmp_path):
     scenario, layout = cell
     page = tmp_path / "counts.html"
@@ -111,3 +117,28 @@ def test_inspect_colours_voxels_by_camera_count_with_a_legend(cell, tmp_path):
     assert "occluded" not in names
     dom = chromium(page.as_uri(), tmp_path, "--dump-dom").stdout
     assert 'id="camera-count-legend"' in dom and "seen_by_2: 2 cameras" in dom
+
+
+def test_every_camera_gets_its_own_path(d435_defaults):
+    # "a/" was drawn at /cameras/a, over "a"; "a/b" nested under it.
+    names = ["a", "a/", "a/b", "a%2F", "%", "/", "occlusion_detector"]
+    layout = Layout([CameraPose(name=n, position=[k, 0, 2], yaw_deg=0, pitch_deg=90)
+                     for k, n in enumerate(names)])
+    meshcat = start_meshcat()
+    draw_cameras(meshcat, layout, DepthCameraModel.from_camera_config(
+        d435_defaults.camera, d435_defaults.downsample))
+    paths = [f"/cameras/{path_element(n)}" for n in names]
+    assert len(set(paths)) == len(names) and not any("/" in p[len("/cameras/"):] for p in paths)
+    for path in paths:
+        assert meshcat.HasPath(path), path
+    meshcat.Delete("/cameras/a")  # the others stay
+    assert [meshcat.HasPath(p) for p in paths] == [False] + [True] * (len(names) - 1)
+
+
+def test_meshcat_starts_without_a_log_line():
+    # Drake logs "Meshcat listening for connections at ..." at info level; the command
+    # line prints the address itself where anyone may connect, and one line per error.
+    result = subprocess.run([sys.executable, "-c", "from drake_occl.meshcat_view import "
+                             "start_meshcat; print(start_meshcat().web_url())"],
+                            capture_output=True, text=True, timeout=120)
+    assert result.stdout.startswith("http://localhost:") and result.stderr == ""
