@@ -398,6 +398,7 @@ def _commission(args):
     from drake_occl.commissioning import write_commissioning
     from drake_occl.evaluation import LayoutEvaluator
     from drake_occl.layout import load_layout
+    from drake_occl.meshcat_view import start_meshcat
     from drake_occl.mounting_tolerance import MountingTolerance
     from drake_occl.scenario import load_scenario
 
@@ -409,7 +410,7 @@ def _commission(args):
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
     evaluator = LayoutEvaluator(scenario)
-    meshcat = _start_meshcat()
+    meshcat = start_meshcat()  # for scene.html only: no address to print, nobody connects
     with _rendering_workers(evaluator, args):
         figures = write_commissioning(evaluator, layout, out, tolerance, args.layout, meshcat)
     unmet = [f"{r['region']} in {r['scenario']}" for r in figures["critical_regions"]

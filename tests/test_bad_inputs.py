@@ -237,3 +237,17 @@ def test_optimize_refuses_too_many_voxels_unless_allowed(files, capsys):
     err = capsys.readouterr().err
     assert "0.1 m voxels make 6,000 voxels" in err and "--max-voxels" in err
     assert not (Path(out)).exists()  # refused before the folder was made
+
+
+def test_commission_errors_after_meshcat_starts_are_one_line(files):
+    # Run as a process: Drake's log line (which pytest would capture) must not show.
+    import subprocess
+    import sys
+    names = files(None)
+    result = subprocess.run(
+        [sys.executable, "-m", "drake_occl.cli", "commission", names["scenario"], "--layout",
+         names["layout"], "--out", names["tmp"] + "/notes.txt/page", "--samples", "1"],
+        capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "notes.txt/page" in result.stderr, result.stderr
+    assert "eshcat" not in result.stderr and result.stdout == ""
