@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import signal
 import sys
 import time
@@ -28,7 +29,14 @@ OPTION_OF_FIELD = {"workspace.voxel_size": "voxel_size"}
 
 
 class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose usage errors are one line, as every other error."""
+    """An ArgumentParser whose usage errors are one line, as every other error, and
+    that takes any word starting with "-" and a digit as a value, as Python 3.13's
+    does: ``--tolerance -1,1`` and ``--voxel-size -1e-3`` reach their range checks
+    instead of failing as unknown options."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"-\.?\d")
 
     def error(self, message):
         self.exit(2, f"{self.prog}: {escaped(message)} (see {self.prog} --help)\n")

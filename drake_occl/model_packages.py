@@ -57,13 +57,18 @@ def make_package_map(package_xmls=()) -> PackageMap:
 
 def set_command_line_packages(specs):
     """Checks ``--package NAME=DIR`` values and makes them this process's packages
-    (and its future workers'). Raises InputError on a malformed value or a
-    missing folder."""
+    (and its future workers'). Raises InputError on a malformed value, a missing
+    folder, or the project's own package (``drake_occl_models`` always resolves to
+    the installed models: another folder under its name would be ignored)."""
     pairs = []
     for spec in specs:
         name, sep, folder = spec.partition("=")
         if not sep or not name or not folder:
             raise InputError("--package", None, f"expected NAME=DIR, got '{spec}'")
+        if name == PACKAGE_NAME:
+            raise InputError("--package", None, f"'{PACKAGE_NAME}' is drake-occl's own package "
+                             f"({models_dir()}) and cannot be overridden: give your package "
+                             "another name")
         if not Path(folder).is_dir():
             raise InputError("--package", None, f"no such folder '{folder}' for package '{name}'")
         pairs.append(f"{name}={Path(folder).resolve()}")

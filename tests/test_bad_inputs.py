@@ -137,6 +137,37 @@ CASES = [
         file="option"),
     row(OPTIMIZE[:2] + ["--out", "{tmp}/notes.txt"], words=["--out: ", "is a file, not a folder"],
         file="option"),
+    # Values that look like options to argparse reach their range checks.
+    row(REPORT, options=["--tolerance", "-1,1"],
+        words=["--tolerance: the position tolerance [m] must be a finite number >= 0, got -1"],
+        file="option"),
+    row(REPORT, options=["--tolerance", "-.5,-2"], words=["--tolerance: the position"],
+        file="option"),
+    row(DETECT, options=["--voxel-size", "-1e-3"],
+        words=["--voxel-size: must be above 0 m, got -0.001 m"], file="option"),
+    row(["commission", "{scenario}", "--layout", "{layout}", "--out", "{tmp}/page"],
+        options=["--tolerance", "0.02,-1"],
+        words=["--tolerance: the angle tolerance [deg] must be a finite number >= 0, got -1"],
+        file="option"),
+    row(DETECT, options=["--package", "drake_occl_models={tmp}"],
+        words=["--package: 'drake_occl_models' is drake-occl's own package (",
+               "cannot be overridden: give your package another name"], file="option"),
+    # Names and files: what every loader refuses (tests/test_yaml_files.py).
+    row(DETECT, ("layout", "name: c", 'name: "c\\ud800"'),
+        words=["cameras[0].name: is not valid UTF-8 text: a lone surrogate '\\ud800' (line 2)"]),
+    row(DETECT, ("layout", "name: c", 'name: "\\e]0;title\\a"'),
+        words=["cameras[0].name: holds the control character '\\x1b'"]),
+    row(SIMULATE, ("plan", "name: worker", 'name: "a\\nb"'),
+        words=["intruders[0].name: holds the control character '\\n'"]),
+    row(DETECT, ("layout", "pitch_deg: 90", "pitch_deg: 30, pitch_deg: 80"),
+        words=["cameras[0].pitch_deg: the key is given twice (line 2, columns"]),
+    row(DETECT, ("scenario", "optimizer:", "optimizer: {seed: 1}\noptimizer:"),
+        words=["optimizer: the key is given twice (lines 12 and 13)"]),
+    row(DETECT, ("layout", LAYOUT, "cameras: " + "[" * 50_000 + "]" * 50_000),
+        words=["line 1: nested deeper than 100 lists and mappings"]),
+    row(DETECT, ("scenario", "poses: [ready]", "poses: [[0, 1]]"),
+        words=["scenarios[0].poses[0]: expected a mapping or a text, got a list of 2 items "
+               "(line 10)"]),
 ]
 
 
