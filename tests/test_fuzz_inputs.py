@@ -4,11 +4,15 @@ existed before is left byte for byte as it was.
 
 A seeded generator mutates the small files of test_bad_inputs (numbers replaced
 by NaN, infinities, strings, lists; lines dropped, doubled, swapped or tab
-indented; keys misspelt; files cut short) and runs, in process, commands that
+indented; keys misspelt or given twice; values nested deep; names holding control
+characters, lone surrogates and markup; files cut short) and runs, in process, commands that
 stop soon after loading: ``optimize`` into the existing results folder (refused,
 as it holds a run), and ``detect`` / ``simulate`` with ``--max-voxels 1`` (the
 layout and plan load first; a valid one then stops at the voxel budget). The
-slow test runs ``detect`` and ``simulate`` to their end on what loads.
+slow test runs ``detect`` and ``simulate`` to their end on what loads. Nothing
+printed holds a raw control character (or a lone surrogate); names that load
+(``$x$``, ``|``, ``<script>``, file names holding anything) run through whole
+``detect`` and ``report --markdown`` commands.
 """
 
 import random
@@ -24,6 +28,14 @@ from tests.cells import LAYOUT, PLAN, SCENARIO
 MUTATIONS = 300
 NUMBER = re.compile(r"(?<![\w.])-?\d+(\.\d+)?(?![\w.])")
 KEY = re.compile(r"\b([a-z_]+):")
+# Pieces of names, as YAML double-quoted text: control sequences (a terminal title,
+# clearing the screen, a forged table row), lone surrogates and markup.
+NAME_PIECES = ["\\e]0;retitled\\a", "\\e[2J", "\\n| forged | 0 |", "\\r", "\\x9b", "\\0",
+               "\\ud800", "\\udfff", "$x$", "$\\\\oops{$", "|", "<script>alert(1)</script>",
+               "\\u202e", "\\t", "a/", "%2F", "&amp;", "cam"]
+NAME = re.compile(r"\bname: (\w+)")
+# What no printed text may hold: control characters but the line break, lone surrogates.
+RAW = re.compile("[\x00-\x09\x0b-\x1f\x7f-\x9f\ud800-\udfff]")
 VALUES = [".nan", ".inf", "-.inf", "-1", "0", "1e300", "-1e-300", "1e400", "99999999999999999999",
           "x", "'3'", "[1, 2]", "{a: 1}", "", "null", "true", "-0.0", "0.5", "7", "!Rpy {deg: 1}"]
 
@@ -32,9 +44,10 @@ def mutate(text, rng):
     """One to three random edits of a YAML text."""
     for _ in range(rng.randint(1, 3)):
         lines = text.splitlines(keepends=True) or [""]
-        kind = rng.randrange(8)
+        kind = rng.randrange(11)
         numbers = list(NUMBER.finditer(text))
         keys = list(KEY.finditer(text))
+        names = list(NAME.finditer(text))
         if kind <= 2 and numbers:
             match = rng.choice(numbers)
             value = rng.choice(VALUES) if kind < 2 else repr(rng.uniform(-10, 10))
@@ -53,9 +66,40 @@ def mutate(text, rng):
             i, j = rng.randrange(len(lines)), rng.randrange(len(lines))
             lines[i], lines[j] = lines[j], lines[i]
             text = "".join(lines)
-        else:
+        elif kind == 7:
             text = text[:rng.randrange(len(text) + 1)]
+        elif kind == 8 and keys:  # the key again, with another value, on the same line
+            match = rng.choice(keys)
+            end = text.find("\n", match.end())
+            line_start = text.rfind("\n", 0, match.start()) + 1
+            flow = "{" in text[line_start:match.start()]
+            again = f"{match.group(1)}: {rng.choice(VALUES[:8])}"
+            text = (text[:match.start()] + again + ", " + text[match.start():] if flow else
+                    text[:end] + "\n" + text[line_start:match.start()] + again + text[end:])
+        elif kind == 9 and numbers:  # a value nested deep, around the bound or far past it
+            match = rng.choice(numbers)
+            depth = rng.choice([2, 60, 99, 100, 101, 1000, 50_000])
+            open_, close = rng.choice([("[", "]"), ("{a: ", "}")])
+            text = (text[:match.start()] + open_ * depth + match.group() + close * depth
+                    + text[match.end():])
+        elif names:
+            text = with_hostile_name(text, rng.choice(names), rng)
     return text
+
+
+def hostile_name(rng):
+    """A YAML double-quoted name of one to three NAME_PIECES."""
+    return '"' + "".join(rng.choice(NAME_PIECES) for _ in range(rng.randint(1, 3))) + '"'
+
+
+def with_hostile_name(text, match, rng):
+    """``text`` with the name of ``match`` (a NAME match) replaced by a hostile one."""
+    return text[:match.start(1)] + hostile_name(rng) + text[match.end(1):]
+
+
+def assert_plain(out, err, context):
+    """Nothing printed holds a raw control character or a lone surrogate."""
+    assert not RAW.search(out) and not RAW.search(err), context
 
 
 def snapshot(folder):
@@ -77,12 +121,12 @@ def results(tmp_path):
 def run_mutations(count, seed, tmp_path, results, capsys, whole=False):
     """Runs ``count`` mutations; ``whole``: detect and simulate run to their end on
     files that load (else they stop at a voxel budget of 1). Returns the count
-    of each exit status."""
+    of each exit status and the lines printed on stderr."""
     rng = random.Random(seed)
     before = snapshot(results)
     base = {"scenario": SCENARIO, "layout": LAYOUT, "plan": PLAN}
     paths = {key: tmp_path / f"{key}.yaml" for key in base}
-    statuses = {}
+    statuses, errors = {}, []
     for k in range(count):
         target = ("scenario", "layout", "plan")[k % 3]
         texts = dict(base, **{target: mutate(base[target], rng)})
@@ -102,17 +146,57 @@ def run_mutations(count, seed, tmp_path, results, capsys, whole=False):
             context = f"mutation {k} of the {target} file:\n{texts[target]}\nstderr: {err}"
             assert status in (0, 1, 2), context
             assert err.count("\n") <= 1 and "Traceback" not in err, context
+            assert_plain(out, err, context)
             statuses[status] = statuses.get(status, 0) + 1
+            errors.append(err)
     assert snapshot(results) == before
-    return statuses
+    return statuses, errors
 
 
 def test_mutated_files_end_in_0_1_or_2_and_leave_results_alone(tmp_path, results, capsys):
-    statuses = run_mutations(MUTATIONS, 0, tmp_path, results, capsys)
+    statuses, errors = run_mutations(MUTATIONS, 0, tmp_path, results, capsys)
     assert sum(statuses.values()) == MUTATIONS
+    for words in ("the key is given twice", "nested deeper than 100", "the control character",
+                  "a lone surrogate"):  # each generator made files that are refused
+        assert any(words in err for err in errors), words
 
 
 @pytest.mark.slow
 def test_mutations_through_whole_commands(tmp_path, results, capsys):
-    statuses = run_mutations(600, 1, tmp_path, results, capsys, whole=True)
+    statuses, _ = run_mutations(600, 1, tmp_path, results, capsys, whole=True)
     assert statuses.get(0, 0) > 0  # some mutations leave valid files, which run to the end
+
+
+def test_names_that_load_run_through_whole_commands_as_plain_text(tmp_path, capsys):
+    # Camera, scenario and region names of printable markup load; file names hold
+    # anything but "/" and NUL. detect and report print them, escaped.
+    rng = random.Random(2)
+    printable = [p for p in NAME_PIECES if not p.startswith("\\")]
+    for k in range(5):
+        texts = {"scenario": SCENARIO, "layout": LAYOUT}
+        for key in texts:
+            for match in reversed(list(NAME.finditer(texts[key]))):
+                if texts[key].rfind("add_model", 0, match.start()) > texts[key].rfind(
+                        "\n", 0, match.start()):
+                    continue  # a model instance: the directives name it again
+                name = "".join(rng.choice(printable) for _ in range(2)).replace('"', "")
+                texts[key] = texts[key][:match.start(1)] + f"'{name}'" + texts[key][match.end(1):]
+        folder = tmp_path / str(k)
+        folder.mkdir()
+        file_name = "".join(rng.choice(["\x1b]0;t\x07", "\n|x|", "\r", "$y$", "|", "\x9b"])
+                            for _ in range(2)) + ".yaml"
+        paths = {"scenario": folder / "scenario.yaml", "layout": folder / file_name}
+        for key, path in paths.items():
+            path.write_text(texts[key])
+        for argv in (["detect", str(paths["scenario"]), "--layout", str(paths["layout"])],
+                     ["report", str(paths["scenario"]), "--layout", str(paths["layout"]),
+                      "--random-poses", "0", "--markdown"]):
+            status = main(argv)
+            out, err = capsys.readouterr()
+            context = f"case {k}: {argv[0]}\n{texts}\nstdout: {out}\nstderr: {err}"
+            assert status == 0 and err == "", context
+            assert_plain(out, err, context)
+            if argv[0] == "report":  # the header, its rule, one layout: 3 rows of 4 columns
+                rows = out.strip().split("\n")
+                assert len(rows) == 3, context
+                assert {len(re.split(r"(?<!\\)\|", row)) for row in rows} == {6}, context
