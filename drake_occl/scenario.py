@@ -219,7 +219,7 @@ def tag_joint_name_poses(text) -> str:
     root = yaml.compose(text)
     if not isinstance(root, yaml.MappingNode):
         return text
-    top = {key.value: value for key, value in root.value}
+    top = {key.value: value for key, value in root.value if isinstance(key, yaml.ScalarNode)}
     poses = [pose for _, pose in _entries(top.get("named_poses"), yaml.MappingNode)]
     for entry in _entries(top.get("scenarios"), yaml.SequenceNode):
         for key, value in _entries(entry, yaml.MappingNode):

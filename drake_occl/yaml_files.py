@@ -9,7 +9,8 @@ and what kind of value the schema expects there.
 Before Drake's loader sees a document, :func:`compose_checked` refuses what it
 would take silently or not survive: a key given twice in one mapping (YAML keeps
 the last), nesting deeper than ``MAX_DEPTH`` (composing recurses per level),
-aliases expanding to more than ``MAX_VALUES`` values, and text that is not
+aliases expanding to more than ``MAX_VALUES`` values, keys that are lists or
+mappings (no schema of ours takes them), and text that is not
 printable UTF-8: a lone surrogate (``"\\ud800"``) or a control character in any
 key or value, names included (the one place the name policy is checked).
 """
@@ -51,7 +52,7 @@ def load_typed(path, schema, defaults=None, prepare=None):
     if not path.is_file():
         raise InputError(path, None, "no such file")
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
         raise InputError(path, None, "is not a UTF-8 text file") from None
     return load_typed_data(text, schema, path, defaults, prepare)
@@ -60,9 +61,8 @@ def load_typed(path, schema, defaults=None, prepare=None):
 def load_typed_data(text, schema, source, defaults=None, prepare=None):
     """Loads the YAML text ``text`` like :func:`load_typed`; ``source`` names it in errors.
 
-    ``prepare(text)`` rewrites the text first, keeping its lines (for what Drake's
-    loader cannot tell apart alone); text it cannot parse is loaded as it is, for
-    the loader's error.
+    The text passes :func:`compose_checked` first; then ``prepare(text)`` (if given)
+    rewrites it, keeping its lines (for what Drake's loader cannot tell apart alone).
     """
     compose_checked(text, source)
     if prepare is not None:
@@ -125,14 +125,16 @@ def _check_node(node, field, source, sizes):
     else:
         lines = {}
         for key, value in node.value:
-            sub = _key_field(field, key)
+            if not isinstance(key, yaml.ScalarNode):
+                raise InputError(source, field, f"a key must be a single value, got "
+                                 f"{_describe(key)} (line {key.start_mark.line + 1})")
+            sub = f"{field}.{escaped(key.value)}" if field else escaped(key.value)
             size += _check_node(key, sub, source, sizes) + _check_node(value, sub, source, sizes)
-            if isinstance(key, yaml.ScalarNode):
-                if key.value in lines:
-                    raise InputError(source, sub, f"the key is given twice ("
-                                     f"{_places(lines[key.value], key.start_mark)}); keep one: "
-                                     "YAML would keep the last silently")
-                lines[key.value] = key.start_mark
+            if key.value in lines:
+                raise InputError(source, sub, f"the key is given twice ("
+                                 f"{_places(lines[key.value], key.start_mark)}); keep one: "
+                                 "YAML would keep the last silently")
+            lines[key.value] = key.start_mark
     if size > MAX_VALUES:
         raise InputError(source, field, f"expands to more than {MAX_VALUES:,} values through "
                          f"its aliases (line {node.start_mark.line + 1})")
@@ -145,11 +147,6 @@ def _places(first, second):
     if first.line == second.line:
         return f"line {first.line + 1}, columns {first.column + 1} and {second.column + 1}"
     return f"lines {first.line + 1} and {second.line + 1}"
-
-
-def _key_field(field, key):
-    name = escaped(key.value) if isinstance(key, yaml.ScalarNode) else "<key>"
-    return f"{field}.{name}" if field else name
 
 
 def _check_text(node, field, source):

@@ -46,6 +46,15 @@ def test_a_key_given_twice_is_refused_naming_it_and_both_places(tmp_path, kind, 
     assert f"the key is given twice ({where}" in error.message
 
 
+@pytest.mark.parametrize("text, field", [
+    ("? [a, b]\n: 1\n", None),
+    ("named_poses:\n  ? {a: 1}\n  : {arm: [0]}\n", "named_poses"),
+])
+def test_a_key_that_is_a_list_or_a_mapping_is_refused(tmp_path, text, field):
+    error = load(tmp_path, "scenario", text + SCENARIO.replace("named_poses:", "#"))
+    assert error.field == field and "a key must be a single value, got a" in error.message
+
+
 def test_the_same_key_in_two_mappings_is_no_duplicate(tmp_path):
     path = tmp_path / "layout.yaml"
     path.write_text(LAYOUT + "  - {name: d, position: [1, 0, 2], yaw_deg: 0, pitch_deg: 90}\n")
