@@ -86,22 +86,47 @@ def load_typed_data(text, schema, source, defaults=None, prepare=None):
         raise InputError(source, field, f"{message} (line {node.start_mark.line + 1})") from None
 
 
+class _TooDeep(Exception):
+    """A list or mapping nested deeper than MAX_DEPTH, starting at ``mark``."""
+
+    def __init__(self, mark):
+        super().__init__()
+        self.mark = mark
+
+
+class _DepthBoundLoader(yaml.SafeLoader):
+    """A loader whose composer stops at MAX_DEPTH levels of lists and mappings (it
+    recurses per level: 50,000 levels were a RecursionError)."""
+
+    def __init__(self, text):
+        super().__init__(text)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        if not self.check_event(yaml.MappingStartEvent, yaml.SequenceStartEvent):
+            return super().compose_node(parent, index)
+        if self._depth == MAX_DEPTH:
+            raise _TooDeep(self.peek_event().start_mark)
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
 def compose_checked(text, source):
     """The root node of the YAML text ``text`` (None if empty), checked as the module
     says; raises InputError naming ``source``, the field and its lines."""
+    loader = _DepthBoundLoader(text)
     try:
-        depth = 0
-        for event in yaml.parse(text):  # the parser keeps no Python stack per level
-            if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
-                depth += 1
-                if depth > MAX_DEPTH:
-                    raise InputError(source, None, f"line {event.start_mark.line + 1}: nested "
-                                     f"deeper than {MAX_DEPTH} lists and mappings")
-            elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
-                depth -= 1
-        root = yaml.compose(text)
+        root = loader.get_single_node()
     except yaml.YAMLError as error:
         raise InputError(source, None, _syntax_message(error)) from None
+    except _TooDeep as deep:
+        raise InputError(source, None, f"line {deep.mark.line + 1}: nested deeper than "
+                         f"{MAX_DEPTH} lists and mappings") from None
+    finally:
+        loader.dispose()
     if root is not None:
         _check_node(root, None, source, {})
     return root
