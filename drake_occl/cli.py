@@ -11,6 +11,7 @@ import contextlib
 import io
 import json
 import os
+import re
 import signal
 import sys
 import time
@@ -20,6 +21,7 @@ from drake_occl import validation
 from drake_occl.errors import InputError, VoxelBudgetError
 from drake_occl.model_packages import set_command_line_packages
 from drake_occl.path_guard import DEFAULT_MARGIN
+from drake_occl.plain_text import escaped, plain_output
 from drake_occl.voxel_grid import DEFAULT_MAX_VOXELS
 
 # The scenario fields that options override: a library error naming the field is
@@ -28,10 +30,17 @@ OPTION_OF_FIELD = {"workspace.voxel_size": "voxel_size"}
 
 
 class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose usage errors are one line, as every other error."""
+    """An ArgumentParser whose usage errors are one line, as every other error, and
+    that takes any word starting with "-" and a digit as a value, as Python 3.13's
+    does: ``--tolerance -1,1`` and ``--voxel-size -1e-3`` reach their range checks
+    instead of failing as unknown options."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"-\.?\d")
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: {escaped(message)} (see {self.prog} --help)\n")
 
 
 def _option(convert, words, check, *args, **bounds):
@@ -426,6 +435,7 @@ def _commission(args):
     from drake_occl.commissioning import check_commission_folder, write_commissioning
     from drake_occl.evaluation import LayoutEvaluator
     from drake_occl.layout import load_layout
+    from drake_occl.meshcat_view import start_meshcat
     from drake_occl.mounting_tolerance import MountingTolerance
     from drake_occl.scenario import load_scenario
 
@@ -439,7 +449,7 @@ def _commission(args):
                              max_voxels=args.max_voxels)
     evaluator = LayoutEvaluator(scenario)
     try:
-        meshcat = _start_meshcat()
+        meshcat = start_meshcat()  # for scene.html only: no address to print, nobody connects
         with _rendering_workers(evaluator, args):
             figures = write_commissioning(evaluator, layout, out, tolerance, args.layout,
                                           meshcat)
@@ -694,7 +704,13 @@ def _message(error, args):
 
 
 def main(argv=None):
-    """Runs a command; returns its exit status (usage errors and --help included)."""
+    """Runs a command; returns its exit status (usage errors and --help included).
+    What it prints is plain text (plain_text.py): names never act as control sequences."""
+    with plain_output():
+        return _main(argv)
+
+
+def _main(argv):
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exit:  # argparse exits after printing its one line or the help
@@ -703,10 +719,10 @@ def main(argv=None):
         set_command_line_packages(args.package)
         return args.run(args)
     except InputError as error:
-        print(f"drake-occl {args.command}: {_message(error, args)}", file=sys.stderr)
+        print(f"drake-occl {args.command}: {escaped(_message(error, args))}", file=sys.stderr)
         return 2
     except OSError as error:  # an output path that cannot be written
-        print(f"drake-occl {args.command}: {error}", file=sys.stderr)
+        print(f"drake-occl {args.command}: {escaped(error)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # Ctrl-C before a command's own handling of it
         print(f"drake-occl {args.command}: interrupted", file=sys.stderr)

@@ -212,25 +212,33 @@ def tag_joint_name_poses(text) -> str:
 
     Drake's loader reads an untagged mapping as the first type of a Union (here
     the list of positions); the tag, put after the instance name's colon, picks
-    the map and keeps every line where it was (error messages give lines).
+    the map and keeps every line where it was (error messages give lines). A map
+    given by an alias (``*joints``) is tagged where its anchor (``&joints``) is, once:
+    the alias takes the anchored node, tag and all.
     """
     root = yaml.compose(text)
     if not isinstance(root, yaml.MappingNode):
         return text
-    top = {key.value: value for key, value in root.value}
-    poses = [pose for _, pose in getattr(top.get("named_poses"), "value", [])]
-    for entry in getattr(top.get("scenarios"), "value", []):
-        for key, value in entry.value if isinstance(entry, yaml.MappingNode) else ():
+    top = {key.value: value for key, value in root.value if isinstance(key, yaml.ScalarNode)}
+    poses = [pose for _, pose in _entries(top.get("named_poses"), yaml.MappingNode)]
+    for entry in _entries(top.get("scenarios"), yaml.SequenceNode):
+        for key, value in _entries(entry, yaml.MappingNode):
             if key.value == "poses" and isinstance(value, yaml.SequenceNode):
                 poses += value.value
-    marks = []
+    marks = set()  # a pose given by an alias repeats its key nodes, hence the set
     for pose in poses:
-        for key, value in pose.value if isinstance(pose, yaml.MappingNode) else ():
-            if isinstance(value, yaml.MappingNode) and value.tag == _YAML_MAP:
-                marks.append(text.index(":", key.end_mark.index) + 1)
+        for key, value in _entries(pose, yaml.MappingNode):
+            anchored_here = value.start_mark.index > key.end_mark.index  # not an alias
+            if isinstance(value, yaml.MappingNode) and value.tag == _YAML_MAP and anchored_here:
+                marks.add(text.index(":", key.end_mark.index) + 1)
     for mark in sorted(marks, reverse=True):
         text = text[:mark] + " !dict" + text[mark:]
     return text
+
+
+def _entries(node, kind):
+    """A YAML node's items where it is a node of ``kind``, else none."""
+    return node.value if isinstance(node, kind) else []
 
 
 def _resolve_package_xmls(scenario, folder, source):
