@@ -34,6 +34,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from pydrake.systems.sensors import RgbdSensor
 
+from drake_occl import parser_warnings
 from drake_occl.depth_camera import DepthCameraModel
 from drake_occl.errors import InputError
 from drake_occl.mesh_conversion import DRAKE_MESH_SUFFIXES
@@ -80,6 +81,7 @@ class CellSystems:
             sensor.set_default_X_PB(X_WD @ self.X_BD.inverse())
 
 
+@parser_warnings.summarized()
 def add_cell(builder, scenario, camera_names, *, extra_directives=(), kinematic=False,
              ) -> CellSystems:
     """Adds a scenario's cell with one depth camera per name to ``builder``.
@@ -110,6 +112,7 @@ def add_cell(builder, scenario, camera_names, *, extra_directives=(), kinematic=
         Box(FLOOR_EXTENT, FLOOR_EXTENT, FLOOR_THICKNESS), "floor", CoulombFriction())
     plant.Finalize()
     check_visible_geometry(plant, scene_graph.model_inspector(), scenario.source)
+    check_robots_welded(plant, scenario.directives, scenario.source)
     positions_input = None
     if kinematic:
         to_pose = builder.AddNamedSystem("to_pose", MultibodyPositionToGeometryPose(plant))
@@ -215,8 +218,27 @@ def check_visible_geometry(plant, inspector, source):
                    for g in inspector.GetGeometries(frame_id, Role.kPerception)):
             raise InputError(
                 source, "directives", f"model '{plant.GetModelInstanceName(body.model_instance())}'"
-                f" body '{body.name()}' has collision geometry but nothing the cameras render "
-                f"(a visual, with meshes as {' or '.join(DRAKE_MESH_SUFFIXES)})")
+                f" body '{body.name()}' has collision geometry but nothing the cameras render: "
+                f"give it a visual (a shape, or a mesh as {' or '.join(DRAKE_MESH_SUFFIXES)}; "
+                "a URDF's collision-only links are drawn by themselves)")
+
+
+def check_robots_welded(plant, directives, source):
+    """Raises InputError for a model of the scenario with joints whose base floats
+    free (no ``add_weld``): its joints would move a free body, and a URDF's
+    ``world`` link, which would have welded it, is dropped (urdf_normalization)."""
+    floating = {plant.get_body(b).model_instance(): plant.get_body(b)
+                for b in plant.GetFloatingBaseBodies()}
+    for i, directive in enumerate(directives):
+        if directive.add_model is None:
+            continue
+        name = directive.add_model.name
+        instance = plant.GetModelInstanceByName(name)
+        base = floating.get(instance)
+        if base is not None and plant.num_positions(instance) > 7:
+            raise InputError(source, f"directives[{i}].add_model", f"model '{name}' has joints "
+                             f"but its base '{base.name()}' is welded to nothing: add "
+                             f"`- add_weld: {{parent: world, child: {name}::{base.name()}}}`")
 
 
 def _drawable(shape):

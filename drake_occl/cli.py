@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from drake_occl import validation
+from drake_occl import parser_warnings, validation
 from drake_occl.errors import InputError, VoxelBudgetError
 from drake_occl.model_packages import set_command_line_packages
 from drake_occl.path_guard import DEFAULT_MARGIN
@@ -58,8 +58,8 @@ def _whole(check=validation.integer, **bounds):
 
 
 def _command(commands, name, run, help, layout=True):
-    """A subcommand taking a scenario file, --voxel-size, --max-voxels and
-    (optionally) one --layout."""
+    """A subcommand taking a scenario file, --voxel-size, --max-voxels, --package,
+    --verbose and (optionally) one --layout."""
     command = commands.add_parser(name, help=help)
     command.add_argument("scenario", help="scenario file (YAML)")
     if layout:
@@ -70,6 +70,7 @@ def _command(commands, name, run, help, layout=True):
                          help="refuse work spaces of more voxels (default "
                          f"{DEFAULT_MAX_VOXELS:,}, about 1.5 GB)")
     _package_option(command)
+    _verbose_option(command)
     command.set_defaults(run=run)
     return command
 
@@ -78,6 +79,12 @@ def _package_option(command):
     command.add_argument("--package", action="append", default=[], metavar="NAME=DIR",
                          help="a package for package:// URLs (repeat for more; also "
                          "ROS_PACKAGE_PATH and the scenario's package_xmls)")
+
+
+def _verbose_option(command):
+    command.add_argument("--verbose", action="store_true",
+                         help="show each of Drake's parser warnings (by default one line per "
+                         "model file, with their count)")
 
 
 def _parser():
@@ -229,6 +236,7 @@ def _parser():
     robot.add_argument("--mesh-format", choices=["obj", "gltf"], default="obj",
                        help="format of the converted meshes (default obj)")
     _package_option(robot)
+    _verbose_option(robot)
     robot.set_defaults(run=_import_robot)
     return parser
 
@@ -642,6 +650,7 @@ def main(argv=None):
         return exit.code
     try:
         set_command_line_packages(args.package)
+        parser_warnings.show_all(getattr(args, "verbose", False))
         return args.run(args)
     except InputError as error:
         print(f"drake-occl {args.command}: {_message(error, args)}", file=sys.stderr)
@@ -649,6 +658,8 @@ def main(argv=None):
     except OSError as error:  # an output path that cannot be written
         print(f"drake-occl {args.command}: {error}", file=sys.stderr)
         return 2
+    finally:
+        parser_warnings.show_all(False)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,9 @@ writes a copy of the model file whose mesh references point at the converted
 files, into a cache keyed by the content of the model and of every mesh: the
 work is done once, and each process says once that it did it. A mesh file given
 directly as a model (a fixture from CAD) becomes an OBJ, which Drake's parser
-takes as a one-body model named after the file.
+takes as a one-body model named after the file. A URDF's copy is also normalized
+for Drake (drake_occl.urdf_normalization: a ``world`` link dropped, collision-only
+links drawn, Drake-strict defects fixed), said once with the conversion.
 """
 
 import dataclasses
@@ -21,12 +23,13 @@ from drake_occl.atomic_files import write_atomic
 from drake_occl.errors import InputError
 from drake_occl.mesh_conversion import DRAKE_MESH_SUFFIXES, MESH_SUFFIXES, convert_mesh
 from drake_occl.model_packages import enclosing_package_xmls, make_package_map
+from drake_occl.urdf_normalization import check_not_xacro, normalize_urdf
 from drake_occl.yaml_files import first_line
 
 # Where converted models are kept; by default $XDG_CACHE_HOME/drake-occl or ~/.cache/drake-occl.
 CACHE_ENV = "DRAKE_OCCL_CACHE"
 # Part of every cache key: bump it when conversions change.
-CONVERTER_VERSION = "1"
+CONVERTER_VERSION = "2"
 DRAKE_NAMESPACE = "http://drake.mit.edu"
 
 ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
@@ -108,12 +111,14 @@ def drake_ready_model(url, local_path, package_xmls=()) -> str:
             convert_mesh(local_path, target)
             _say_converted(local_path, 1, target.parent)
         return "file://" + str(target)
+    if local_path.name.endswith(".xacro"):
+        check_not_xacro(local_path)
     if suffix not in (".urdf", ".sdf"):
         return url
-    tree = parse_model(local_path)
+    tree, notes = _parse_normalized(local_path)
     package_map = make_package_map([*package_xmls, *enclosing_package_xmls(local_path)])
     references = mesh_references(tree.getroot(), local_path, package_map)
-    if not any(r.needs_conversion for r in references):
+    if not notes and not any(r.needs_conversion for r in references):
         return url
     key = _content_key([local_path, *(r.path for r in references)])
     target = cache_dir() / key / local_path.name
@@ -131,8 +136,22 @@ def drake_ready_model(url, local_path, package_xmls=()) -> str:
             else:
                 reference.set_uri("file://" + str(reference.path))
         write_model(tree, target)
-        _say_converted(local_path, len(converted), folder)
+        for note in notes:
+            print(f"drake-occl: {note} (in the copy {target})", file=sys.stderr)
+        if converted:
+            _say_converted(local_path, len(converted), folder)
     return "file://" + str(target)
+
+
+def _parse_normalized(path):
+    """(XML tree, notes): a URDF normalized for Drake (drake_occl.urdf_normalization)
+    with one line per change; an SDF as it is."""
+    if path.suffix.lower() == ".urdf":
+        check_not_xacro(path)
+    tree = parse_model(path)
+    if tree.getroot().tag != "robot":
+        return tree, []
+    return tree, normalize_urdf(tree.getroot(), path)
 
 
 def write_model(tree, path):

@@ -1,24 +1,34 @@
 """``drake-occl import-robot``: a vendor's URDF into a Drake-ready package.
 
-The package folder gets ``package.xml``, ``NAME.urdf`` and ``meshes/``: every
-mesh converted to OBJ (or glTF) with COLLADA units and axes applied
-(drake_occl.mesh_conversion), visuals optionally decimated to a triangle
-budget, and self-collision filters (drake_occl.self_collision) written as
-Drake collision filter groups. :func:`import_robot` returns what it did and the
-scenario lines to paste.
+The URDF is first made acceptable to Drake (drake_occl.urdf_normalization: a
+``world`` link dropped, collision-only links drawn, Drake-strict defects
+normalized, what cannot be guessed refused). The package folder gets
+``package.xml``, ``NAME.urdf`` and ``meshes/``: every mesh converted to OBJ (or
+glTF) with COLLADA units and axes applied (drake_occl.mesh_conversion), visuals
+optionally decimated to a triangle budget, and self-collision filters
+(drake_occl.self_collision) written as Drake collision filter groups; it is
+written beside ``--out`` and moved there once complete. :func:`import_robot`
+returns what it did and the scenario lines to paste, with a ready pose inside
+the limits and free of self-collision.
 """
 
+import contextlib
 import dataclasses
+import json
 import re
+import shutil
+import tempfile
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
 import numpy as np
+import yaml
 from pydrake.geometry import Convex, Mesh, Role
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_occl import parser_warnings
 from drake_occl.atomic_files import write_atomic
 from drake_occl.cell_diagram import check_visible_geometry
 from drake_occl.errors import InputError
@@ -34,8 +44,10 @@ from drake_occl.self_collision import (
     SAMPLES,
     CollisionMatrix,
     collision_matrix,
+    ready_pose,
     srdf_disabled_pairs,
 )
+from drake_occl.urdf_normalization import check_not_xacro, normalize_urdf, root_link
 from drake_occl.voxel_occupancy import primitive_extent
 from drake_occl.yaml_files import first_line
 
@@ -66,24 +78,37 @@ class ImportedRobot:
     height: float  # top of the geometry at the zero configuration [m]
     reach: float  # largest horizontal distance of the geometry from the base axis [m]
     joints: list  # (name, lower, upper, continuous): limits [rad or m], [-pi, pi] if continuous
+    ready: list  # (joint name, position [rad or m]) of a collision-free pose inside the limits
+    notes: list = dataclasses.field(default_factory=list)  # what normalize_urdf changed
 
 
 def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_format="obj",
                  samples=SAMPLES) -> ImportedRobot:
     """Writes the package ``out`` for the URDF ``urdf``; see the module docstring.
 
+    The package is written into a new sibling folder and moved into place only
+    once complete: a failed import leaves ``out`` as it was.
     ``samples``: the configurations sampled for the self-collision filters.
     """
     urdf, out = Path(urdf), Path(out)
+    check_not_xacro(urdf)
     tree = parse_model(urdf)
     root = tree.getroot()
     if root.tag != "robot":
         raise InputError(urdf, None, f"expected a URDF <robot>, got <{root.tag}>")
-    name = name or root.get("name") or urdf.stem
-    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
-        raise InputError("--name", None, f"a package name is letters, digits and '_', got "
-                         f"'{name}'")
+    name = _package_name(urdf, root, name)
     _check_out_folder(out, name)
+    notes = normalize_urdf(root, urdf)
+    with _staging_folder(out) as staging:
+        robot = _write_package(urdf, tree, staging, name, max_triangles, srdf, mesh_format,
+                               samples)
+    robot.notes = notes + robot.notes
+    robot.urdf, robot.package_xml = out / robot.urdf.name, out / robot.package_xml.name
+    return robot
+
+
+def _write_package(urdf, tree, out, name, max_triangles, srdf, mesh_format, samples):
+    root = tree.getroot()
     converted, triangles_in, triangles_out = {}, 0, 0
     package_map = make_package_map(enclosing_package_xmls(urdf))
     for reference in mesh_references(root, urdf, package_map):
@@ -102,8 +127,8 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
     urdf_out = out / f"{name}.urdf"
     write_model(tree, urdf_out)
 
-    root_link = _root_link(root)
-    plant, context, instance, _owners = _load(urdf_out, package_xml, root_link)
+    base = root_link(root)
+    plant, context, instance, _owners = _load(urdf_out, package_xml, base, urdf)
     links = {plant.get_body(b).name() for b in plant.GetBodyIndices(instance)}
     srdf_pairs = srdf_disabled_pairs(srdf, links) if srdf is not None else []
     matrix, positions = collision_matrix(plant, context, instance, srdf_pairs, samples,
@@ -111,12 +136,16 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
     _add_filter_groups(root, matrix.pairs())
     ElementTree.indent(tree, space="  ")
     write_model(tree, urdf_out)
-    height, reach = _height_and_reach(plant, context, plant.GetBodyByName(root_link, instance),
+    ready, contacts = ready_pose(plant, context, instance, positions, matrix.pairs(), str(urdf))
+    notes = [f"no sampled pose is free of self-collision: the printed ready pose has "
+             f"{'; '.join(f'{a} touching {b}' for a, b in sorted(contacts))}"] if contacts else []
+    height, reach = _height_and_reach(plant, context, plant.GetBodyByName(base, instance),
                                       positions)
     return ImportedRobot(
-        name=name, urdf=urdf_out, package_xml=package_xml, root_link=root_link,
+        name=name, urdf=urdf_out, package_xml=package_xml, root_link=base,
         meshes=len(converted), triangles_in=triangles_in, triangles_out=triangles_out,
-        matrix=matrix, height=height, reach=reach, joints=_joint_table(plant, instance, urdf))
+        matrix=matrix, height=height, reach=reach, joints=_joint_table(plant, instance, urdf),
+        ready=ready, notes=notes)
 
 
 def import_summary(robot) -> str:
@@ -125,7 +154,9 @@ def import_summary(robot) -> str:
     always = matrix.always - matrix.default
     srdf = matrix.srdf - matrix.default - matrix.always
     pairs = "".join(f"\n  {a} - {b}" for a, b in matrix.pairs())
-    return (f"imported '{robot.name}' into {robot.urdf.parent}: {robot.meshes} meshes converted "
+    notes = "".join(f"{note}\n" for note in robot.notes)
+    return (f"{notes}imported '{robot.name}' into {robot.urdf.parent}: {robot.meshes} meshes "
+            "converted "
             f"({robot.triangles_in:,} triangles in, {robot.triangles_out:,} out)\n"
             f"{len(matrix.pairs())} link pairs filtered ({len(matrix.default)} in contact at "
             f"the zero configuration, {len(always)} more in nearly every sampled pose, "
@@ -137,19 +168,78 @@ def import_summary(robot) -> str:
 
 
 def scenario_lines(robot, package_xml_path) -> str:
-    """The YAML to paste into a scenario file for an imported robot."""
-    joints = ", ".join(f"{n} [{lo:.3g}, {hi:.3g}]" + (" continuous" if free else "")
+    """The YAML to paste into a scenario file for an imported robot: names quoted
+    where YAML would read them otherwise, and a ``ready`` pose that loads."""
+    joints = ", ".join(f"{_plain_text(n)} [{lo:.3g}, {hi:.3g}]" + (" continuous" if free else "")
                        for n, lo, hi, free in robot.joints)
-    ready = ", ".join(f"{n}: 0.0" for n, *_ in robot.joints)
-    return (f"package_xmls: [{package_xml_path}]\n"
+    ready = ", ".join(f"{_yaml_scalar(n)}: {value!r}" for n, value in robot.ready)
+    base = _yaml_scalar(f"{robot.name}::{robot.root_link}")
+    return (f"package_xmls: [{_yaml_scalar(str(package_xml_path))}]\n"
             "directives:\n"
             f"  - add_model: {{name: {robot.name}, file: package://{robot.name}/"
             f"{robot.urdf.name}}}\n"
-            f"  - add_weld: {{parent: world, child: {robot.name}::{robot.root_link}, "
+            f"  - add_weld: {{parent: world, child: {base}, "
             "X_PC: {translation: [0, 0, 0]}}\n"
             f"# joints and limits [rad or m]: {joints}\n"
             "named_poses:\n"
             f"  ready: {{{robot.name}: {{{ready}}}}}\n")
+
+
+def _yaml_scalar(text):
+    """``text`` as a YAML flow scalar that loads back as the same string: plain
+    where it does, else double-quoted (JSON's escapes are YAML's)."""
+    if re.fullmatch(r"[A-Za-z_/.][A-Za-z0-9_./:-]*", text):
+        try:
+            if yaml.safe_load(f"{{key: {text}}}") == {"key": text}:
+                return text
+        except yaml.YAMLError:
+            pass
+    return json.dumps(text)
+
+
+def _plain_text(text):
+    """A name for a comment: control characters and line breaks escaped."""
+    return text if text.isprintable() else json.dumps(text)
+
+
+def _package_name(urdf, root, name):
+    """The package name: ``--name``, else the robot's name in the file; checked."""
+    pattern = r"[A-Za-z][A-Za-z0-9_]*"
+    if name is not None:
+        if not re.fullmatch(pattern, name):
+            raise InputError("--name", None, f"a package name is letters, digits and '_' "
+                             f"(starting with a letter), got '{name}'")
+        return name
+    name = root.get("name") or urdf.stem
+    if not re.fullmatch(pattern, name):
+        raise InputError(urdf, "<robot name>", f"'{name}' is not a valid package name "
+                         "(letters, digits and '_', starting with a letter): choose one "
+                         "with --name")
+    return name
+
+
+@contextlib.contextmanager
+def _staging_folder(out):
+    """A new empty folder beside ``out``, moved to ``out`` (replacing an earlier
+    import there) when the block succeeds and removed when it fails."""
+    created = [p for p in [out.parent, *out.parent.parents] if not p.exists()]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.importing.", dir=out.parent))
+    try:
+        yield staging
+        if out.exists():
+            earlier = Path(tempfile.mkdtemp(prefix=f".{out.name}.earlier.", dir=out.parent))
+            out.replace(earlier / out.name)
+            staging.replace(out)
+            shutil.rmtree(earlier)
+        else:
+            staging.replace(out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        for folder in created:  # innermost first
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
 
 
 def _check_out_folder(out, name):
@@ -175,21 +265,22 @@ def _mesh_target(reference, mesh_format, taken):
         k += 1
 
 
-def _load(urdf, package_xml, root_link):
+def _load(urdf, package_xml, root_link, source):
     """(plant, plant context, instance, owners) of a URDF welded at its root link in
     a plant with a SceneGraph; keep ``owners`` (the diagram and its root context)
-    while using the plant context."""
+    while using the plant context. Drake's warnings are said of ``source``."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     parser = Parser(plant)
     add_model_packages(parser.package_map(), [package_xml])
-    try:
-        (instance,) = parser.AddModels(str(urdf))
-    except Exception as error:  # Drake's parse errors
-        raise InputError(urdf, None, first_line(error)) from None
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(root_link, instance))
-    plant.Finalize()
-    check_visible_geometry(plant, scene_graph.model_inspector(), urdf)
+    with parser_warnings.summarized({str(urdf): str(source)}):
+        try:
+            (instance,) = parser.AddModels(str(urdf))
+        except Exception as error:  # Drake's parse errors
+            raise InputError(source, None, first_line(error)) from None
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(root_link, instance))
+        plant.Finalize()
+    check_visible_geometry(plant, scene_graph.model_inspector(), source)
     diagram = builder.Build()
     root_context = diagram.CreateDefaultContext()
     return plant, plant.GetMyMutableContextFromRoot(root_context), instance, (diagram,
@@ -208,13 +299,6 @@ def _add_filter_groups(root, pairs):
             ElementTree.SubElement(group, f"{{{DRAKE_NAMESPACE}}}member", link=link)
         ElementTree.SubElement(group, f"{{{DRAKE_NAMESPACE}}}ignored_collision_filter_group",
                                name=group.get("name"))
-
-
-def _root_link(root):
-    children = {joint.find("child").get("link") for joint in root.iter("joint")
-                if joint.find("child") is not None}
-    roots = [link.get("name") for link in root.iter("link") if link.get("name") not in children]
-    return roots[0] if roots else root.find("link").get("name")
 
 
 def _joint_table(plant, instance, source):

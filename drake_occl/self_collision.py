@@ -16,7 +16,7 @@ import xml.etree.ElementTree as ElementTree
 import numpy as np
 
 from drake_occl.errors import InputError
-from drake_occl.poses import sampling_limits
+from drake_occl.poses import instance_limits, joint_positions, sampling_limits
 from drake_occl.yaml_files import first_line
 
 # Sampled configurations, and the share of them in contact that makes a pair "always".
@@ -67,6 +67,47 @@ def collision_matrix(plant, plant_context, instance, srdf_pairs=(), samples=SAMP
         counts.update(link_pairs_in_contact(plant, plant_context, query_port))
     matrix.always = {pair for pair, n in counts.items() if n >= ALWAYS_SHARE * samples}
     return matrix, positions
+
+
+def ready_pose(plant, plant_context, instance, positions, filtered_pairs, source="<robot>"):
+    """A pose of one instance to print as its ``ready`` pose: inside its limits,
+    with values written to few decimals, and free of self-collision but for the
+    ``filtered_pairs``. The zero configuration clipped into the limits if it is
+    free, else the free one of ``positions`` ((samples, n) float64) nearest to it.
+
+    Returns ((joint name, position) of each single-position joint, the link pairs
+    still in contact: empty unless no candidate was free).
+    """
+    query_port = plant.get_geometry_query_input_port()
+    lo, hi = sampling_limits(plant, instance, source, "joints")
+    true_lo, true_hi = instance_limits(plant, instance)
+    zero = np.clip(plant.GetDefaultPositions(instance), lo, hi)
+    order = np.argsort(np.linalg.norm(positions - zero, axis=1))
+    ignored = {tuple(sorted(pair)) for pair in filtered_pairs}
+    first_contacts = None
+    for candidate in [zero, *positions[order]]:
+        q = np.array([_short_inside(v, a, b) for v, a, b in zip(candidate, true_lo, true_hi)])
+        plant.SetPositions(plant_context, instance, q)
+        contacts = link_pairs_in_contact(plant, plant_context, query_port) - ignored
+        if first_contacts is None:
+            first_contacts, zero_q = contacts, q
+        if not contacts:
+            return _named(plant, instance, q), set()
+    return _named(plant, instance, zero_q), first_contacts
+
+
+def _short_inside(value, lower, upper):
+    """``value`` rounded to the fewest decimals (3 to 9) that keep it in [lower, upper]."""
+    for decimals in range(3, 10):
+        rounded = round(float(value), decimals)
+        if lower <= rounded <= upper:
+            return rounded + 0.0  # no -0.0
+    return float(value)
+
+
+def _named(plant, instance, q):
+    return [(joint.name(), float(q[first])) for joint, first in joint_positions(plant, instance)
+            if joint.num_positions() == 1]
 
 
 def srdf_disabled_pairs(path, link_names) -> list[tuple[str, str]]:

@@ -7,12 +7,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from pydrake.geometry import Role
 
 from drake_occl.cell_diagram import build_cell_diagram
 from drake_occl.cli import main
 from drake_occl.errors import InputError
 from drake_occl.layout import camera_pose_in_world
 from drake_occl.scenario import load_scenario
+from tests.test_robot_import import NORMALIZED, VENDOR_ARM
 
 DESCRIPTION = Path(__file__).parents[1] / "scenarios" / "mesh_arm_description"
 ARM_TOP = 0.2 + 0.25 + 0.5 + 0.4 + 0.08  # joint offsets and the wrist's length [m]
@@ -167,3 +169,41 @@ def test_an_intruder_given_as_stl_is_converted(tmp_path):
     model = load_plan(tmp_path / "plan.yaml").intruders[0].model
     assert model.startswith("file://") and model.endswith("/worker.obj")
     assert trimesh.load(model[len("file://"):]).bounds[1][2] == pytest.approx(1.75)
+
+
+def test_a_vendor_urdf_used_directly_is_normalized_and_welded_by_the_scenario(load_cell,
+                                                                                tmp_path, capsys):
+    (tmp_path / "vendor_arm.urdf").write_text(VENDOR_ARM)
+    scenario = load_cell("""
+        directives:
+          - add_model: {name: arm, file: vendor_arm.urdf}
+          - add_weld: {parent: world, child: arm::base_link, X_PC: {translation: [0.5, 0.2, 0]}}
+        """)
+    err = capsys.readouterr().err
+    for note in NORMALIZED:
+        assert err.count(f"vendor_arm.urdf: {note}") == 1
+    assert (tmp_path / "vendor_arm.urdf").read_text() == VENDOR_ARM
+    cell = build_cell_diagram(scenario, [])
+    assert "parser warned 2 times" in capsys.readouterr().err
+    plant = cell.plant
+    context = plant.CreateDefaultContext()
+    assert plant.GetBodyByName("base_link").EvalPoseInWorld(context).translation() == \
+        pytest.approx([0.5, 0.2, 0])
+    ee = plant.GetBodyByName("ee_link")
+    assert cell.scene_graph.model_inspector().NumGeometriesForFrameWithRole(
+        plant.GetBodyFrameIdIfExists(ee.index()), Role.kPerception) == 1
+    unwelded = load_cell("""
+        directives:
+          - add_model: {name: arm, file: vendor_arm.urdf}
+        """)
+    with pytest.raises(InputError, match=r"directives\[0\].add_model: model 'arm' has joints but "
+                       r"its base 'base_link' is welded to nothing: add `- add_weld: \{parent: "
+                       r"world, child: arm::base_link\}`"):
+        build_cell_diagram(unwelded, [])
+
+
+def test_xacro_in_directives_is_refused_with_the_command(load_cell, tmp_path):
+    (tmp_path / "arm.urdf.xacro").write_text('<robot xmlns:xacro="http://wiki.ros.org/xacro"/>')
+    with pytest.raises(InputError, match=r"arm.urdf.xacro: a xacro file, not a URDF: run xacro "
+                       r"first: `xacro arm.urdf.xacro > arm.urdf`"):
+        load_cell("directives: [{add_model: {name: arm, file: arm.urdf.xacro}}]\n")
