@@ -23,7 +23,7 @@ from drake_occl.atomic_files import write_atomic
 from drake_occl.errors import InputError
 from drake_occl.mesh_conversion import DRAKE_MESH_SUFFIXES, MESH_SUFFIXES, convert_mesh
 from drake_occl.model_packages import enclosing_package_xmls, make_package_map
-from drake_occl.urdf_normalization import check_not_xacro, normalize_urdf
+from drake_occl.urdf_normalization import check_not_xacro, normalize_urdf, xacro_source
 from drake_occl.yaml_files import first_line
 
 # Where converted models are kept; by default $XDG_CACHE_HOME/drake-occl or ~/.cache/drake-occl.
@@ -67,10 +67,15 @@ def cache_dir() -> Path:
 
 
 def parse_model(path):
-    """The XML tree of a URDF or SDF file; raises InputError naming the file."""
+    """The XML tree of a URDF or SDF file; raises InputError naming the file (and
+    saying to run xacro first on xacro source)."""
     try:
         return ElementTree.parse(path)
-    except (OSError, ElementTree.ParseError) as error:
+    except ElementTree.ParseError as error:
+        if "unbound prefix" in str(error) and "<xacro:" in Path(path).read_text(errors="replace"):
+            raise xacro_source(path, "<xacro:...>") from None
+        raise InputError(path, None, f"cannot read the model: {first_line(error)}") from None
+    except OSError as error:
         raise InputError(path, None, f"cannot read the model: {first_line(error)}") from None
 
 
@@ -146,8 +151,6 @@ def drake_ready_model(url, local_path, package_xmls=()) -> str:
 def _parse_normalized(path):
     """(XML tree, notes): a URDF normalized for Drake (drake_occl.urdf_normalization)
     with one line per change; an SDF as it is."""
-    if path.suffix.lower() == ".urdf":
-        check_not_xacro(path)
     tree = parse_model(path)
     if tree.getroot().tag != "robot":
         return tree, []

@@ -94,6 +94,7 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
     check_not_xacro(urdf)
     tree = parse_model(urdf)
     root = tree.getroot()
+    check_not_xacro(urdf, root)
     if root.tag != "robot":
         raise InputError(urdf, None, f"expected a URDF <robot>, got <{root.tag}>")
     name = _package_name(urdf, root, name)

@@ -23,7 +23,6 @@ joints naming unknown links and limits with lower above upper.
 
 import collections
 import copy
-import re
 from pathlib import Path
 
 import numpy as np
@@ -36,18 +35,25 @@ MOVABLE_JOINTS = ("revolute", "continuous", "prismatic", "floating", "planar")
 INERTIA_TOLERANCE = 1e-9
 
 
-def check_not_xacro(path, text=None):
-    """Raises InputError for a xacro file (by name, or by its ``<xacro:...>`` elements
-    or ``${...}`` expressions): Drake reads URDF, xacro must expand it first."""
+def check_not_xacro(path, root=None):
+    """Raises InputError for xacro: a file named ``*.xacro``, or a parsed tree
+    holding ``<xacro:...>`` elements or ``${...}`` / ``$(...)`` in attributes
+    (comments do not count). Drake reads URDF: xacro must expand it first."""
     path = Path(path)
-    if text is None:
-        text = path.read_text(errors="replace")
     if path.name.endswith(".xacro"):
         raise InputError(path, None, "a xacro file, not a URDF: " + _xacro_command(path))
-    found = re.search(r"<xacro:[A-Za-z_]+|\$\{[^}]*\}", text)
-    if found:
-        raise InputError(path, None, f"holds xacro source ('{found.group(0)}'): "
-                         + _xacro_command(path))
+    for element in root.iter() if root is not None else ():
+        namespace, _, tag = str(element.tag).rpartition("}")
+        if "xacro" in namespace:
+            raise xacro_source(path, f"<xacro:{tag}>")
+        for value in element.attrib.values():
+            if "${" in value or "$(" in value:
+                raise xacro_source(path, value)
+
+
+def xacro_source(path, found) -> InputError:
+    """The refusal of a file holding xacro source ``found``."""
+    return InputError(path, None, f"holds xacro source ('{found}'): " + _xacro_command(Path(path)))
 
 
 def check_urdf(root, path):
@@ -100,8 +106,9 @@ def _check_tree(root, path):
 
 
 def normalize_urdf(root, path) -> list[str]:
-    """Checks (check_urdf) and normalizes a URDF tree in place; returns one line per
-    kind of change made (see the module docstring), each naming what it changed."""
+    """Checks (check_not_xacro, check_urdf) and normalizes a URDF tree in place;
+    returns one line per kind of change made (see the module docstring)."""
+    check_not_xacro(path, root)
     _check_joints(root, path)
     notes = [_drop_world_link(root, path)]
     _check_tree(root, path)

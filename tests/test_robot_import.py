@@ -325,9 +325,12 @@ TWO_LINKS = f"""<robot name="r"><link name="a">{INERTIAL}</link><link name="b">{
     (TWO_LINKS.format(limit=LIMIT, more='<joint name="j2" type="fixed"><parent link="b"/>'
                       '<child link="d"/></joint>'),
      "joint 'j2': its child link 'd' is not a <link> of the file"),
-    ('<robot name="r" xmlns:xacro="http://wiki.ros.org/xacro"><xacro:include filename="a.xacro"/>'
-     '</robot>', "holds xacro source ('<xacro:include'): run xacro first: `xacro robot.urdf > "
-     "robot.urdf` (pip install xacro)"),
+    ('<robot name="$(arg name)" xmlns:xacro="http://wiki.ros.org/xacro"><xacro:include '
+     'filename="a.xacro"/></robot>', "holds xacro source ('$(arg name)'): run xacro "
+     "first: `xacro robot.urdf > robot.urdf` (pip install xacro)"),
+    ('<robot name="r"><xacro:macro name="arm"/></robot>', "holds xacro source ('<xacro:...>')"),
+    (TWO_LINKS.format(limit=LIMIT, more="<!-- ${prefix} in a comment -->").replace(
+        '<link name="c">', '<link name="${prefix}c">'), "holds xacro source ('${prefix}c')"),
     (TWO_LINKS.format(limit=LIMIT, more="").replace('"r"', '"ur-5"'),
      "<robot name>: 'ur-5' is not a valid package name (letters, digits and '_', starting with "
      "a letter): choose one with --name"),
