@@ -109,6 +109,8 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
 
 
 def _write_package(urdf, tree, out, name, max_triangles, srdf, mesh_format, samples):
+    """Writes the package of the normalized ``tree`` of ``urdf`` into the folder
+    ``out``; returns the ImportedRobot (paths in ``out``)."""
     root = tree.getroot()
     converted, triangles_in, triangles_out = {}, 0, 0
     package_map = make_package_map(enclosing_package_xmls(urdf))
