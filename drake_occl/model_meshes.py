@@ -19,6 +19,7 @@ import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
+from drake_occl import parser_warnings
 from drake_occl.atomic_files import write_atomic
 from drake_occl.errors import InputError
 from drake_occl.mesh_conversion import DRAKE_MESH_SUFFIXES, MESH_SUFFIXES, convert_mesh
@@ -142,9 +143,10 @@ def drake_ready_model(url, local_path, package_xmls=()) -> str:
                 reference.set_uri("file://" + str(reference.path))
         write_model(tree, target)
         for note in notes:
-            print(f"drake-occl: {note} (in the copy {target})", file=sys.stderr)
+            print(f"drake-occl: {note}; in the copy {target}", file=sys.stderr)
         if converted:
             _say_converted(local_path, len(converted), folder)
+    parser_warnings.name_copy(target, local_path)
     return "file://" + str(target)
 
 

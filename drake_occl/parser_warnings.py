@@ -23,6 +23,12 @@ _MTL_WARNING = re.compile(r"^warning: (?P<text>Material file \[ (?P<mtl>.+?) \] 
                           r"a path : (?P<folder>\S*).*)", re.S)
 _VERBOSE = False
 _said = set()  # (file, count) lines said in this process
+_originals = {}  # converted copy -> the file it was made from
+
+
+def name_copy(copy, original):
+    """Says the warnings about a converted copy (in the cache) of ``original``."""
+    _originals[str(copy)] = str(original)
 
 
 def show_all(verbose=True):
@@ -63,7 +69,7 @@ def summarized(shown_as=None):
     ``shown_as``: {file Drake parses: the file to name instead} (a temporary copy's
     original).
     """
-    shown_as = shown_as or {}
+    shown_as = {**_originals, **(shown_as or {})}
     counter = _Counter()
     logger = logging.getLogger("drake")
     logger.addFilter(counter)

@@ -184,7 +184,7 @@ def test_a_vendor_urdf_used_directly_is_normalized_and_welded_by_the_scenario(lo
         assert err.count(f"vendor_arm.urdf: {note}") == 1
     assert (tmp_path / "vendor_arm.urdf").read_text() == VENDOR_ARM
     cell = build_cell_diagram(scenario, [])
-    assert "parser warned 2 times" in capsys.readouterr().err
+    assert f"parser warned 2 times about {tmp_path / 'vendor_arm.urdf'}" in capsys.readouterr().err
     plant = cell.plant
     context = plant.CreateDefaultContext()
     assert plant.GetBodyByName("base_link").EvalPoseInWorld(context).translation() == \
