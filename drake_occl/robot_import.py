@@ -316,28 +316,35 @@ def _height_and_reach(plant, context, root, positions):
     largest distance of the geometry from the root's z axis over ``positions``) [m]."""
     instance = root.model_instance()
     inspector = plant.get_geometry_query_input_port().Eval(context).inspector()
-    points = []  # (body, (k, 3) points in the body frame)
+    points = []  # (body, (k, 3) unique points of its geometry in the body frame)
     for body_index in plant.GetBodyIndices(instance):
         frame_id = plant.GetBodyFrameIdIfExists(body_index)
-        if frame_id is None:
-            continue
-        for geometry_id in inspector.GetGeometries(frame_id, Role.kPerception):
-            local = _shape_points(inspector.GetShape(geometry_id))
-            X_BG = inspector.GetPoseInFrame(geometry_id)
-            points.append((plant.get_body(body_index), (X_BG @ local.T).T))
+        geometries = inspector.GetGeometries(frame_id, Role.kPerception) if frame_id else []
+        if geometries:
+            local = [(inspector.GetPoseInFrame(g) @ _shape_points(inspector.GetShape(g)).T).T
+                     for g in geometries]
+            points.append((plant.get_body(body_index), np.unique(np.vstack(local), axis=0)))
 
-    def world_points():
-        X_WR_inv = plant.EvalBodyPoseInWorld(context, root).inverse()
-        return np.vstack([(X_WR_inv @ plant.EvalBodyPoseInWorld(context, body) @ p.T).T
-                          for body, p in points])
+    def extremes():
+        """(highest z, largest squared distance from the z axis) in the root's frame."""
+        X_RW = plant.EvalBodyPoseInWorld(context, root).inverse()
+        top, far = -np.inf, 0.0
+        for body, p in points:
+            X_RB = (X_RW @ plant.EvalBodyPoseInWorld(context, body)).GetAsMatrix4()
+            p_R = p @ X_RB[:3, :3].T + X_RB[:3, 3]
+            top = max(top, float(p_R[:, 2].max()))
+            far = max(far, float(np.einsum("ij,ij->i", p_R[:, :2], p_R[:, :2]).max()))
+        return top, far
 
+    if not points:
+        return 0.0, 0.0
     plant.SetPositions(context, instance, plant.GetDefaultPositions(instance))
-    height = float(world_points()[:, 2].max())
+    height = extremes()[0]
     reach = 0.0
     for q in positions:
         plant.SetPositions(context, instance, q)
-        reach = max(reach, float(np.linalg.norm(world_points()[:, :2], axis=1).max()))
-    return height, reach
+        reach = max(reach, extremes()[1])
+    return height, float(np.sqrt(reach))
 
 
 def _shape_points(shape):
