@@ -179,7 +179,7 @@ def _rename_redefined_materials(root):
     for material in materials:
         values = _material_values(material)
         name = material.get("name")
-        if values is None:  # a reference to a definition
+        if values is None or not name:  # a reference, or a visual's own unnamed colour
             continue
         if definitions.setdefault(name, values) != values:
             k = 2

@@ -59,16 +59,18 @@ def test_the_inertials_dropped_are_those_drake_warns_about(inertial, tmp_path, c
 def test_a_material_defined_again_keeps_each_visual_its_colour(tmp_path):
     visual = '<visual><geometry><box size="0.1 0.1 0.1"/></geometry>{}</visual>'
     colours = {"a": (0.5, 0.5, 0.5, 1), "b": (0.2, 0.3, 0.4, 1), "c": (0.2, 0.3, 0.4, 1),
-               "d": (0.5, 0.5, 0.5, 1)}
+               "d": (0.5, 0.5, 0.5, 1), "e": (0.9, 0.1, 0.1, 1), "f": (0.1, 0.9, 0.1, 1)}
     materials = {
         "a": '<material name="grey"><color rgba="0.5 0.5 0.5 1"/></material>',
         "b": '<material name="grey"><color rgba="0.2 0.3 0.4 1"/></material>',
         "c": '<material name="grey"><color rgba="0.2 0.3 0.4 1"/></material>',
         "d": '<material name="grey"/>',  # a reference: the first definition
+        "e": '<material><color rgba="0.9 0.1 0.1 1"/></material>',  # unnamed: its own
+        "f": '<material><color rgba="0.1 0.9 0.1 1"/></material>',
     }
     links = "".join(f'<link name="{k}">{visual.format(m)}</link>' for k, m in materials.items())
     joints = "".join(f'<joint name="j{k}" type="fixed"><parent link="a"/><child link="{k}"/>'
-                     '</joint>' for k in "bcd")
+                     '</joint>' for k in "bcdef")
     text = f'<robot name="r">{links}{joints}</robot>'
     with pytest.raises(RuntimeError, match="Material 'grey' was previously defined"):
         parse_with_drake(text, tmp_path)
