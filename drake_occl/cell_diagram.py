@@ -220,7 +220,7 @@ def check_visible_geometry(plant, inspector, source):
                 source, "directives", f"model '{plant.GetModelInstanceName(body.model_instance())}'"
                 f" body '{body.name()}' has collision geometry but nothing the cameras render: "
                 f"give it a visual (a shape, or a mesh as {' or '.join(DRAKE_MESH_SUFFIXES)}; "
-                "a URDF's collision-only links are drawn by themselves)")
+                "a URDF link with no visual at all gets its collision geometry drawn)")
 
 
 def check_robots_welded(plant, directives, source):

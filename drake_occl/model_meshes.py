@@ -117,8 +117,7 @@ def drake_ready_model(url, local_path, package_xmls=()) -> str:
             convert_mesh(local_path, target)
             _say_converted(local_path, 1, target.parent)
         return "file://" + str(target)
-    if local_path.name.endswith(".xacro"):
-        check_not_xacro(local_path)
+    check_not_xacro(local_path)  # a .urdf.xacro: say to run xacro
     if suffix not in (".urdf", ".sdf"):
         return url
     tree, notes = _parse_normalized(local_path)
