@@ -207,3 +207,25 @@ def test_xacro_in_directives_is_refused_with_the_command(load_cell, tmp_path):
     with pytest.raises(InputError, match=r"arm.urdf.xacro: a xacro file, not a URDF: run xacro "
                        r"first: `xacro arm.urdf.xacro > arm.urdf`"):
         load_cell("directives: [{add_model: {name: arm, file: arm.urdf.xacro}}]\n")
+
+
+def test_detect_says_drake_warnings_in_one_line_or_all_with_verbose(write_cell, tmp_path,
+                                                                     capsys, caplog):
+    (tmp_path / "vendor_arm.urdf").write_text(VENDOR_ARM)
+    cell = write_cell("""
+        directives:
+          - add_model: {name: arm, file: vendor_arm.urdf}
+          - add_weld: {parent: world, child: arm::base_link}
+        workspace: {min: [-1, -1, 0], max: [1, 1, 1.5], voxel_size: 0.1}
+        named_poses: {ready: {arm: {elbow: 0.5}}}
+        scenarios: [{name: s, poses: [ready]}]
+        """)
+    layout = tmp_path / "layout.yaml"
+    layout.write_text("cameras: [{name: c, position: [2, 0, 1], yaw_deg: 180, pitch_deg: 20}]\n")
+    assert main(["detect", str(cell), "--layout", str(layout)]) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if "warn" in line]
+    assert lines == [line for line in lines if "parser warned 2 times" in line] and lines
+    assert "safety_controller" not in caplog.text
+    assert main(["detect", str(cell), "--layout", str(layout), "--verbose"]) == 0
+    assert "parser warned" not in capsys.readouterr().err
+    assert "safety_controller" in caplog.text and "friction" in caplog.text
