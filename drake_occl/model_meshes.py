@@ -7,7 +7,10 @@ writes a copy of the model file whose mesh references point at the converted
 files, into a cache keyed by the content of the model and of every mesh: the
 work is done once, and each process says once that it did it. A mesh file given
 directly as a model (a fixture from CAD) becomes an OBJ, which Drake's parser
-takes as a one-body model named after the file.
+takes as a one-body model named after the file. STL, PLY and OBJ carry no unit:
+such a mesh is scaled by the unit the scenario states (``mesh_units``), or, where
+it states none, read as millimetres when it would be larger than a cell in
+metres, and the tool says so (docs/design.md, section 5.1).
 """
 
 import dataclasses
@@ -19,8 +22,14 @@ from pathlib import Path
 
 from drake_occl.atomic_files import write_atomic
 from drake_occl.errors import InputError
-from drake_occl.mesh_conversion import DRAKE_MESH_SUFFIXES, MESH_SUFFIXES, convert_mesh
-from drake_occl.model_packages import enclosing_package_xmls, make_package_map
+from drake_occl.mesh_conversion import (
+    DRAKE_MESH_SUFFIXES,
+    MESH_SUFFIXES,
+    convert_mesh,
+    load_mesh,
+    save_mesh,
+)
+from drake_occl.model_packages import enclosing_package_xmls, make_package_map, with_remedy
 from drake_occl.yaml_files import first_line
 
 # Where converted models are kept; by default $XDG_CACHE_HOME/drake-occl or ~/.cache/drake-occl.
@@ -28,6 +37,13 @@ CACHE_ENV = "DRAKE_OCCL_CACHE"
 # Part of every cache key: bump it when conversions change.
 CONVERTER_VERSION = "1"
 DRAKE_NAMESPACE = "http://drake.mit.edu"
+# Metres per unit, by the names a scenario's mesh_units takes.
+MESH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+# Mesh formats without a unit of their own (COLLADA states one, glTF is in metres).
+UNITLESS_MESH_SUFFIXES = (".stl", ".ply", ".obj")
+# A mesh model without a stated unit that is longer than this along an axis when
+# read in metres is read in millimetres [m].
+MAX_CELL_EXTENT = 20.0
 
 ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
 
@@ -71,9 +87,11 @@ def parse_model(path):
         raise InputError(path, None, f"cannot read the model: {first_line(error)}") from None
 
 
-def mesh_references(root, model_path, package_map) -> list[MeshReference]:
+def mesh_references(root, model_path, package_map, scenario_folder=None) -> list[MeshReference]:
     """Every mesh a URDF (``<mesh filename>``) or SDF (``<mesh><uri>``) names, resolved
-    to a local file (``package://``, ``model://``, ``file://`` or relative)."""
+    to a local file (``package://``, ``model://``, ``file://`` or relative). An
+    unknown package's error gives the line to add to the scenario in
+    ``scenario_folder``."""
     references = []
     for role in ("visual", "collision"):
         for element in root.iter(role):
@@ -85,34 +103,32 @@ def mesh_references(root, model_path, package_map) -> list[MeshReference]:
                     uri = (node.text or "").strip()
                 else:
                     raise InputError(model_path, None, "a <mesh> without a file name")
-                path = _resolve_mesh_uri(uri, model_path, package_map)
+                path = _resolve_mesh_uri(uri, model_path, package_map, scenario_folder)
                 references.append(MeshReference(node, attribute, uri, path, role))
     return references
 
 
-def drake_ready_model(url, local_path, package_xmls=()) -> str:
+def drake_ready_model(url, local_path, package_xmls=(), *, package_paths=None,
+                      scenario_folder=None, mesh_unit=None, mesh_name=None) -> str:
     """The URL of a model Drake can render and collide: ``url`` itself when its
-    meshes are all OBJ or glTF, else that of a converted copy in the cache.
+    meshes are all OBJ or glTF (and a mesh model is in metres), else that of a
+    converted copy in the cache.
 
-    ``local_path``: the file ``url`` names; ``package_xmls``: the scenario's.
-    Errors name the model or mesh file.
+    ``local_path``: the file ``url`` names; ``package_xmls``, ``package_paths``: the
+    scenario's (absolute), ``scenario_folder``: its folder. For a mesh file as a
+    model, ``mesh_unit`` is its unit (a MESH_UNITS name; None: guessed) and
+    ``mesh_name`` how the scenario names it. Errors name the model or mesh file.
     """
     local_path = Path(local_path)
     suffix = local_path.suffix.lower()
     if suffix in MESH_SUFFIXES:
-        if suffix in DRAKE_MESH_SUFFIXES:
-            return url
-        key = _content_key([local_path])
-        target = cache_dir() / key / (local_path.stem + ".obj")
-        if not target.is_file():
-            convert_mesh(local_path, target)
-            _say_converted(local_path, 1, target.parent)
-        return "file://" + str(target)
+        return _drake_ready_mesh_model(url, local_path, mesh_unit, mesh_name or local_path.name)
     if suffix not in (".urdf", ".sdf"):
         return url
     tree = parse_model(local_path)
-    package_map = make_package_map([*package_xmls, *enclosing_package_xmls(local_path)])
-    references = mesh_references(tree.getroot(), local_path, package_map)
+    package_map = make_package_map([*package_xmls, *enclosing_package_xmls(local_path)],
+                                   package_paths)
+    references = mesh_references(tree.getroot(), local_path, package_map, scenario_folder)
     if not any(r.needs_conversion for r in references):
         return url
     key = _content_key([local_path, *(r.path for r in references)])
@@ -135,21 +151,60 @@ def drake_ready_model(url, local_path, package_xmls=()) -> str:
     return "file://" + str(target)
 
 
+def _drake_ready_mesh_model(url, local_path, unit, name) -> str:
+    """A mesh file as a model: an OBJ in metres, cached by content and unit (the
+    stated one or ``guess``). An OBJ already in metres is used as it is (an empty
+    ``in_metres`` file in the cache remembers the guess)."""
+    suffix = local_path.suffix.lower()
+    if suffix not in UNITLESS_MESH_SUFFIXES:
+        if suffix in DRAKE_MESH_SUFFIXES:
+            return url
+        unit = "m"  # COLLADA's own unit, which load_mesh applies
+    folder = cache_dir() / _content_key([local_path], unit or "guess")
+    target = folder / (local_path.stem + ".obj")
+    in_metres = folder / "in_metres"
+    if target.is_file():
+        return "file://" + str(target)
+    if in_metres.is_file():
+        return url
+    mesh = load_mesh(local_path)
+    scale = MESH_UNITS[unit] if unit else _guessed_scale(local_path, name, mesh.extents)
+    if scale == 1.0 and suffix in DRAKE_MESH_SUFFIXES:
+        write_atomic(in_metres, "")
+        return url
+    mesh.vertices = mesh.vertices * scale
+    save_mesh(mesh, target)
+    _say_converted(local_path, 1, folder)
+    return "file://" + str(target)
+
+
+def _guessed_scale(path, name, extents) -> float:
+    """Metres per unit of a mesh model whose file states none: 1, or 0.001 (and a
+    line saying so) when its (3,) ``extents`` read in metres exceed MAX_CELL_EXTENT."""
+    if max(extents) <= MAX_CELL_EXTENT:
+        return 1.0
+    size = " x ".join(f"{e:.4g}" for e in extents)
+    print(f"drake-occl: {path} measures {size} units, too large for a cell in metres: read "
+          f"as millimetres (state its unit in the scenario: 'mesh_units: {{{name}: mm}}', "
+          f"or m, cm, in)", file=sys.stderr)
+    return MESH_UNITS["mm"]
+
+
 def write_model(tree, path):
     """Writes a model's XML tree atomically, with its XML declaration."""
     write_atomic(path, ElementTree.tostring(tree.getroot(), encoding="unicode",
                                             xml_declaration=True) + "\n")
 
 
-def _resolve_mesh_uri(uri, model_path, package_map) -> Path:
+def _resolve_mesh_uri(uri, model_path, package_map, scenario_folder=None) -> Path:
     if uri.startswith("file://"):
         path = Path(uri[len("file://"):])
     elif uri.startswith(("package://", "model://")):
         try:
             path = Path(package_map.ResolveUrl("package://" + uri.split("://", 1)[1]))
         except Exception as error:  # Drake's RuntimeError for an unknown package
-            raise InputError(model_path, None, f"mesh '{uri}': {first_line(error)}; name its "
-                             "folder with --package NAME=DIR or in package_xmls") from None
+            remedy = with_remedy(error, uri, Path(model_path).parent, scenario_folder)
+            raise InputError(model_path, None, f"mesh '{uri}': {remedy}") from None
     else:
         path = Path(model_path).parent / uri
     if not path.is_file():
@@ -157,8 +212,11 @@ def _resolve_mesh_uri(uri, model_path, package_map) -> Path:
     return path.resolve()
 
 
-def _content_key(paths) -> str:
+def _content_key(paths, *details) -> str:
+    """A cache key of the files' names and contents and the conversion's ``details``."""
     digest = hashlib.sha256(CONVERTER_VERSION.encode())
+    for detail in details:
+        digest.update(detail.encode() + b"\0")
     for path in paths:
         digest.update(str(path.name).encode())
         digest.update(Path(path).read_bytes())

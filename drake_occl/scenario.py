@@ -20,7 +20,7 @@ from pydrake.systems.sensors import CameraConfig
 from drake_occl import validation
 from drake_occl.errors import InputError
 from drake_occl.layout import PITCH_RANGE_DEG
-from drake_occl.model_meshes import drake_ready_model
+from drake_occl.model_meshes import MESH_UNITS, UNITLESS_MESH_SUFFIXES, drake_ready_model
 from drake_occl.model_packages import model_file_url, package_xml_name, resolve_model_url
 from drake_occl.voxel_grid import DEFAULT_MAX_VOXELS, check_voxel_budget
 from drake_occl.yaml_files import load_typed, load_typed_data, one_line
@@ -142,6 +142,13 @@ class Scenario:
     # package.xml files (paths relative to the scenario file) of the packages its
     # package:// URLs name, as in Drake's hardware_sim.
     package_xmls: list[str] = dataclasses.field(default_factory=list)
+    # Package folders by name (relative to the scenario file) for package:// URLs,
+    # so that a vendor's URDF needs no --package on every command.
+    package_paths: dict[str, str] = dataclasses.field(default_factory=dict)
+    # The unit (m, cm, mm or in) of a mesh file given as a model (STL, PLY, OBJ
+    # carry none), by its ``file:`` as the directives write it; without one, a mesh
+    # larger than a cell in metres is read as millimetres.
+    mesh_units: dict[str, str] = dataclasses.field(default_factory=dict)
     # The cell: robots, fixtures and their welds as Drake ModelDirectives. ``file:``
     # takes package:// and file:// URLs and paths relative to the scenario file.
     directives: list[ModelDirective] = dataclasses.field(default_factory=list)
@@ -189,18 +196,20 @@ def load_scenario(*, filename=None, data=None, defaults=None, voxel_size=None,
     """
     scenario = copy.deepcopy(defaults) if defaults is not None else Scenario()
     source = getattr(defaults, "source", DATA_SOURCE) if defaults is not None else DATA_SOURCE
+    written = set()  # the directives' file: values as the layers wrote them
     if filename is not None:
         path = Path(filename)
         if not path.is_file():
             raise InputError(path, None, "no such scenario file")
         source = str(path)
         scenario = load_typed(path, Scenario, defaults=scenario, prepare=tag_joint_name_poses)
-        _resolve_model_files(scenario, path.parent, source)
+        written |= _resolve_model_files(scenario, path.parent, source)
     if data is not None:
         scenario = load_typed_data(data, Scenario, source, defaults=scenario,
                                    prepare=tag_joint_name_poses)
-        _resolve_model_files(scenario, Path.cwd(), source)
+        written |= _resolve_model_files(scenario, Path.cwd(), source)
     scenario.source = source
+    _check_mesh_units(scenario, written | set(defaults.mesh_units if defaults else ()))
     if voxel_size is not None:
         scenario.workspace.voxel_size = voxel_size
     _check(scenario, max_voxels)
@@ -233,30 +242,67 @@ def tag_joint_name_poses(text) -> str:
     return text
 
 
-def _resolve_package_xmls(scenario, folder, source):
-    """Makes ``package_xmls`` absolute and checks each names a package."""
+def _resolve_packages(scenario, folder, source):
+    """Makes ``package_xmls`` and ``package_paths`` absolute and checks each names a
+    package or a folder."""
     for i, xml in enumerate(scenario.package_xmls):
         path = (folder / xml).resolve()
         if not path.is_file():
             raise InputError(source, f"package_xmls[{i}]", f"no such file '{path}'")
         package_xml_name(path)
         scenario.package_xmls[i] = str(path)
+    for name, package_folder in scenario.package_paths.items():
+        path = (folder / package_folder).resolve()
+        if not path.is_dir():
+            raise InputError(source, f"package_paths.{name}", f"no such folder '{path}'")
+        scenario.package_paths[name] = str(path)
 
 
-def _resolve_model_files(scenario, folder, source):
+def _resolve_model_files(scenario, folder, source) -> set[str]:
     """Turns relative ``file:`` paths into ``file://`` URLs, checks they exist, and
-    points models with meshes Drake cannot use at converted copies."""
-    _resolve_package_xmls(scenario, folder, source)
+    points models with meshes Drake cannot use at converted copies. Returns the
+    ``file:`` values as this layer wrote them."""
+    _resolve_packages(scenario, folder, source)
+    packages = dict(package_xmls=scenario.package_xmls, package_paths=scenario.package_paths)
+    written = set()
     for i, directive in enumerate(scenario.directives):
         for kind in ("add_model", "add_directives"):
             item = getattr(directive, kind)
             if item is not None:
                 field = f"directives[{i}].{kind}.file"
-                url = model_file_url(item.file, folder, source, field, scenario.package_xmls)
+                written.add(item.file)
+                url = model_file_url(item.file, folder, source, field, **packages)
                 if kind == "add_model":
-                    local = resolve_model_url(url, folder, source, field, scenario.package_xmls)
-                    url = drake_ready_model(url, local, scenario.package_xmls)
+                    local = resolve_model_url(url, folder, source, field, **packages)
+                    unit = _mesh_unit(scenario, item.file, local, source)
+                    url = drake_ready_model(url, local, scenario_folder=folder, mesh_unit=unit,
+                                            mesh_name=item.file, **packages)
                 item.file = url
+    return written
+
+
+def _mesh_unit(scenario, file, local, source):
+    """The unit ``mesh_units`` states for a model ``file:`` (None: none stated)."""
+    unit = scenario.mesh_units.get(file)
+    if unit is None:
+        return None
+    field = f"mesh_units.{file}"
+    if unit not in MESH_UNITS:
+        raise InputError(source, field, f"expected one of {list(MESH_UNITS)}, got '{unit}'")
+    if local.suffix.lower() not in UNITLESS_MESH_SUFFIXES:
+        raise InputError(source, field, f"only a mesh file without a unit of its own "
+                         f"({', '.join(UNITLESS_MESH_SUFFIXES)}) takes one; "
+                         f"'{local.name}' states its unit or is no mesh")
+    return unit
+
+
+def _check_mesh_units(scenario, written):
+    """Each ``mesh_units`` key is some directive's ``file:`` as written (``written``:
+    those of the layers loaded now, and the defaults' keys, checked before)."""
+    for file in scenario.mesh_units:
+        if file not in written:
+            raise InputError(scenario.source, f"mesh_units.{file}", "names no model: expected "
+                             f"a directive's file: as written, one of {sorted(written)}")
 
 
 def _check(scenario, max_voxels):

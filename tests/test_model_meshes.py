@@ -88,6 +88,26 @@ def test_package_option_and_ros_package_path(write_cell, vendor_folder, tmp_path
     assert "expected NAME=DIR" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("file", ["mesh_arm_description/urdf/mesh_arm.urdf",
+                                  "package://mesh_arm_description/urdf/mesh_arm.urdf"])
+def test_package_paths_name_a_package_once_for_every_command(write_cell, vendor_folder, tmp_path,
+                                                             capsys, monkeypatch, file):
+    monkeypatch.delenv("DRAKE_OCCL_PACKAGES", raising=False)
+    (vendor_folder / "package.xml").unlink()
+    directives = ARM_DIRECTIVES.replace("package://mesh_arm_description/urdf/mesh_arm.urdf", file)
+    body = directives + "scenarios: [{name: s, poses: [{}]}]\n"
+    layout = tmp_path / "layout.yaml"
+    layout.write_text("cameras: [{name: c, position: [2, 0, 1], yaw_deg: 180, pitch_deg: 0}]\n")
+    assert main(["detect", str(write_cell(body)), "--layout", str(layout)]) == 2
+    line = "package_paths: {mesh_arm_description: mesh_arm_description}"
+    said = capsys.readouterr().err
+    assert f"add '{line}' to the scenario" in said and len(said.splitlines()) == 1
+    cell = write_cell(f"    {line}" + body)
+    assert main(["detect", str(cell), "--layout", str(layout)]) == 0
+    with pytest.raises(InputError, match=r"package_paths.gone: no such folder"):
+        load_scenario(filename=write_cell("package_paths: {gone: nowhere}\n", name="gone.yaml"))
+
+
 def test_collision_geometry_the_cameras_cannot_see_is_an_error(load_cell, tmp_path):
     (tmp_path / "ghost.urdf").write_text("""<?xml version="1.0"?>
         <robot name="ghost"><link name="post">
@@ -167,3 +187,85 @@ def test_an_intruder_given_as_stl_is_converted(tmp_path):
     model = load_plan(tmp_path / "plan.yaml").intruders[0].model
     assert model.startswith("file://") and model.endswith("/worker.obj")
     assert trimesh.load(model[len("file://"):]).bounds[1][2] == pytest.approx(1.75)
+
+
+TABLE_CELL = """
+    directives:
+      - add_model: {{name: table, file: {file}}}
+      - add_weld: {{parent: world, child: table::table, X_PC: {{translation: [1.03, 0.97, 0]}}}}
+    workspace: {{min: [0, 0, 0], max: [2, 2, 1.2], voxel_size: 0.04}}
+    scenarios: [{{name: still, poses: [{{}}]}}]
+    """
+
+
+def write_table(path, metres_per_unit):
+    """A 0.8 x 0.6 x 0.75 m table (a top on four legs) standing on z = 0 at its
+    origin, written in units of ``metres_per_unit``, as CAD exports it."""
+    parts = [trimesh.creation.box([0.8, 0.6, 0.05],
+                                  transform=trimesh.transformations.translation_matrix(
+                                      [0, 0, 0.725]))]
+    for x in (-0.35, 0.35):
+        for y in (-0.25, 0.25):
+            parts.append(trimesh.creation.box([0.05, 0.05, 0.7],
+                         transform=trimesh.transformations.translation_matrix([x, y, 0.35])))
+    table = trimesh.util.concatenate(parts)
+    table.vertices = table.vertices / metres_per_unit
+    table.export(str(path))
+
+
+def test_a_millimetre_table_gives_the_figures_of_the_table_in_metres(write_cell, tmp_path,
+                                                                     capsys):
+    write_table(tmp_path / "table_m.stl", 1.0)
+    write_table(tmp_path / "table_mm.stl", 0.001)
+    layout = tmp_path / "layout.yaml"
+    layout.write_text("cameras: [{name: c, position: [0, 0.3, 2], yaw_deg: 30, pitch_deg: 40}]\n")
+    figures, said = {}, {}
+    for file, extra in (("table_m.stl", ""), ("table_mm.stl", ""),
+                        ("table_mm.stl", "mesh_units: {table_mm.stl: mm}\n")):
+        cell = write_cell(TABLE_CELL.format(file=file) + extra,
+                          name=f"{file}{len(extra)}.yaml")
+        assert main(["detect", str(cell), "--layout", str(layout), "--json"]) == 0
+        out = capsys.readouterr()
+        scenario = json.loads(out.out)["scenarios"][0]
+        figures[file, bool(extra)] = [scenario[k] for k in ("covered_m3", "occluded_m3",
+                                                            "out_of_sight_m3")]
+        said[file, bool(extra)] = out.err
+    assert figures["table_mm.stl", False] == figures["table_m.stl", False]
+    assert figures["table_mm.stl", True] == figures["table_m.stl", False]
+    assert figures["table_m.stl", False][1] > 0.05  # the table hides something
+    guessed = [line for line in said["table_mm.stl", False].splitlines() if "millimetres" in line]
+    assert len(guessed) == 1 and "800 x 600 x 750" in guessed[0]
+    assert "mesh_units: {table_mm.stl: mm}" in guessed[0]
+    assert "millimetres" not in said["table_m.stl", False] + said["table_mm.stl", True]
+
+
+def test_a_stated_mesh_unit_is_part_of_the_cache_key(load_cell, tmp_path):
+    write_table(tmp_path / "table.stl", 1.0)
+    cell = TABLE_CELL.format(file="table.stl")
+    heights = {}
+    for unit in ("m", "cm"):
+        scenario = load_cell(cell + f"mesh_units: {{table.stl: {unit}}}\n")
+        converted = scenario.directives[0].add_model.file[len("file://"):]
+        heights[unit] = trimesh.load(converted).bounds[1][2]
+    assert heights == pytest.approx({"m": 0.75, "cm": 0.0075})
+
+
+def test_an_obj_table_in_millimetres_is_scaled_and_one_in_metres_kept(load_cell, tmp_path):
+    write_table(tmp_path / "table.obj", 0.001)
+    write_table(tmp_path / "small.obj", 1.0)
+    scenario = load_cell(TABLE_CELL.format(file="table.obj"))
+    converted = scenario.directives[0].add_model.file
+    assert trimesh.load(converted[len("file://"):]).bounds[1][2] == pytest.approx(0.75)
+    for _ in range(2):  # the second time from the cache's note
+        scenario = load_cell(TABLE_CELL.format(file="small.obj"))
+        assert scenario.directives[0].add_model.file == f"file://{tmp_path / 'small.obj'}"
+
+
+@pytest.mark.parametrize("units, match", [
+    ("{table.stl: furlong}", r"mesh_units.table.stl: expected one of \['m', 'cm', 'mm', 'in'\]"),
+    ("{tabel.stl: mm}", r"mesh_units.tabel.stl: names no model.*'table.stl'"),
+])
+def test_bad_mesh_units(load_cell, tmp_path, units, match):
+    write_table(tmp_path / "table.stl", 1.0)
+    with pytest.raises(InputError, match=match):
+        load_cell(TABLE_CELL.format(file="table.stl") + f"mesh_units: {units}\n")
