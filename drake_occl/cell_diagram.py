@@ -98,7 +98,7 @@ def add_cell(builder, scenario, camera_names, *, extra_directives=(), kinematic=
     else:
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     parser = Parser(plant)
-    add_model_packages(parser.package_map(), scenario.package_xmls)
+    add_model_packages(parser.package_map(), scenario.package_xmls, scenario.package_paths)
     try:
         ProcessModelDirectives(
             ModelDirectives(directives=[*scenario.directives, *extra_directives]), plant, parser)

@@ -8,8 +8,9 @@ installed, editable or not.
 A user's own packages come from these places, in this order of precedence:
 ``--package NAME=DIR`` on the command line (kept in the environment variable
 ``DRAKE_OCCL_PACKAGES`` so that worker processes see them too), a scenario's
-``package_xmls`` list (as in Drake's hardware_sim), ``ROS_PACKAGE_PATH``, and,
-for the meshes of a model file, the package the file itself lies in.
+``package_paths`` (folders by package name) and ``package_xmls`` list (as in
+Drake's hardware_sim), ``ROS_PACKAGE_PATH``, and, for the meshes of a model
+file, the package the file itself lies in.
 """
 
 import os
@@ -32,15 +33,16 @@ def models_dir() -> Path:
     return Path(drake_occl_models.__file__).resolve().parent
 
 
-def add_model_packages(package_map, package_xmls=()):
-    """Registers ``drake_occl_models``, the ``--package`` folders, ``package_xmls``
-    (absolute paths of package.xml files) and ``ROS_PACKAGE_PATH`` in a Drake
-    ``PackageMap``. A name already known keeps its folder (idempotent)."""
+def add_model_packages(package_map, package_xmls=(), package_paths=None):
+    """Registers ``drake_occl_models``, the ``--package`` folders, ``package_paths``
+    ({name: absolute folder}), ``package_xmls`` (absolute paths of package.xml
+    files) and ``ROS_PACKAGE_PATH`` in a Drake ``PackageMap``. A name already known
+    keeps its folder (idempotent)."""
     if not package_map.Contains(PACKAGE_NAME):
         package_map.Add(PACKAGE_NAME, str(models_dir()))
-    for name, folder in command_line_packages():
+    for name, folder in [*command_line_packages(), *(package_paths or {}).items()]:
         if not package_map.Contains(name):
-            package_map.Add(name, folder)
+            package_map.Add(name, str(folder))
     for xml in package_xmls:
         if not package_map.Contains(package_xml_name(xml)):
             package_map.AddPackageXml(str(xml))
@@ -48,11 +50,38 @@ def add_model_packages(package_map, package_xmls=()):
         package_map.PopulateFromRosPackagePath()
 
 
-def make_package_map(package_xmls=()) -> PackageMap:
+def make_package_map(package_xmls=(), package_paths=None) -> PackageMap:
     """A new PackageMap with everything :func:`add_model_packages` registers."""
     package_map = PackageMap()
-    add_model_packages(package_map, package_xmls)
+    add_model_packages(package_map, package_xmls, package_paths)
     return package_map
+
+
+def with_remedy(error, url, near=None, scenario_folder=None) -> str:
+    """The first line of Drake's error for a URL it could not resolve, followed by
+    :func:`unknown_package_remedy` when the package is unknown."""
+    message = first_line(error)
+    if "unknown package" not in message:
+        return message
+    return f"{message}; {unknown_package_remedy(url, near, scenario_folder)}"
+
+
+def unknown_package_remedy(url, near=None, scenario_folder=None) -> str:
+    """What to do about the unknown package of a ``package://`` (or ``model://``)
+    URL: the scenario line to add, with the folder when one named like the package
+    is ``near`` (the folder of the file that names the URL), one of its parents or
+    beside one of them, relative to ``scenario_folder``."""
+    name = url.split("://", 1)[1].split("/", 1)[0]
+    folder = "FOLDER"
+    if near is not None:
+        near = Path(near).resolve()
+        for parent in (near, *near.parents):
+            found = parent if parent.name == name else parent / name
+            if found.is_dir():
+                folder = os.path.relpath(found, scenario_folder or Path.cwd())
+                break
+    return (f"add 'package_paths: {{{name}: {folder}}}' to the scenario (a folder relative "
+            f"to it), or pass --package {name}={folder}")
 
 
 def set_command_line_packages(specs):
@@ -97,18 +126,18 @@ def package_xml_name(path) -> str:
     return name.strip()
 
 
-def model_file_url(url, folder, source, field, package_xmls=()) -> str:
+def model_file_url(url, folder, source, field, package_xmls=(), package_paths=None) -> str:
     """The URL Drake parses for a user's ``file:`` entry, checked to exist.
 
     ``url``: ``package://...``, ``file:///...`` or a path relative to ``folder``
     (which becomes ``file://`` plus the absolute path). Raises InputError naming
     ``source`` and ``field`` when the package is unknown or the file is missing.
     """
-    local = resolve_model_url(url, folder, source, field, package_xmls)
+    local = resolve_model_url(url, folder, source, field, package_xmls, package_paths)
     return url if "://" in url else "file://" + str(local)
 
 
-def resolve_model_url(url, folder, source, field, package_xmls=()) -> Path:
+def resolve_model_url(url, folder, source, field, package_xmls=(), package_paths=None) -> Path:
     """The local file of a ``package://``, ``file://`` or relative URL, checked to exist."""
     if url.startswith("file://"):
         local = Path(url[len("file://"):])
@@ -116,9 +145,9 @@ def resolve_model_url(url, folder, source, field, package_xmls=()) -> Path:
         local = (Path(folder) / url).resolve()
     else:
         try:
-            local = Path(make_package_map(package_xmls).ResolveUrl(url))
+            local = Path(make_package_map(package_xmls, package_paths).ResolveUrl(url))
         except Exception as error:  # Drake's RuntimeError for an unknown package
-            raise InputError(source, field, first_line(error)) from None
+            raise InputError(source, field, with_remedy(error, url, folder, folder)) from None
     if not local.is_file():
         raise InputError(source, field, f"no such model file '{local}'")
     return local

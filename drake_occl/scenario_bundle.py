@@ -11,10 +11,11 @@ there (:meth:`ScenarioBundle.load`).
 
 Files keep their absolute paths below the bundle's folder, so relative
 references (``file: models/box.sdf``, a mesh ``meshes/link.obj`` next to its
-SDF, ``package_xmls``) resolve there as they did on the first machine, and the
-scenario's ``file:///...`` URLs are rewritten to relative paths. Packages of
-``--package`` or ``ROS_PACKAGE_PATH`` that the scenario does not list in
-``package_xmls`` are not carried; ``drake_occl_models`` is installed with
+SDF, ``package_xmls``, the models and meshes below ``package_paths`` folders)
+resolve there as they did on the first machine, and the scenario's
+``file:///...`` URLs are rewritten to relative paths. Packages of ``--package``
+or ``ROS_PACKAGE_PATH`` that the scenario does not name in ``package_xmls`` or
+``package_paths`` are not carried; ``drake_occl_models`` is installed with
 drake-occl wherever it runs.
 """
 
@@ -49,7 +50,9 @@ def scenario_files(path) -> list[Path]:
     scenario = load_typed(path, Scenario, prepare=tag_joint_name_poses)
     folder = path.parent
     xmls = [(folder / xml).resolve() for xml in scenario.package_xmls]
-    package_map = make_package_map(xmls)
+    package_paths = {name: (folder / package).resolve()
+                     for name, package in scenario.package_paths.items()}
+    package_map = make_package_map(xmls, package_paths)
     files = {path, *xmls}
     for i, directive in enumerate(scenario.directives):
         for kind in ("add_model", "add_directives"):
@@ -57,7 +60,7 @@ def scenario_files(path) -> list[Path]:
             if item is None:
                 continue
             local = resolve_model_url(item.file, folder, path, f"directives[{i}].{kind}.file",
-                                      xmls)
+                                      xmls, package_paths)
             files.add(local)
             if kind == "add_model" and local.suffix.lower() in _MODEL_SUFFIXES:
                 root = parse_model(local).getroot()

@@ -92,3 +92,17 @@ def test_a_worker_elsewhere_loads_the_bundled_scenario(tmp_path, cell_yaml, monk
     stamp = complete.stat().st_mtime_ns
     assert received.unpack(worker / "bundles") == unpacked / bundle.scenario
     assert complete.stat().st_mtime_ns == stamp
+
+
+def test_package_paths_travel_with_the_bundle(tmp_path, cell_yaml, monkeypatch):
+    scenario, cell, elsewhere = write_files(tmp_path, cell_yaml)
+    (cell / "parts" / "package.xml").unlink()
+    scenario.write_text(scenario.read_text().replace("package_xmls: [parts/package.xml]",
+                                                     "package_paths: {cell_parts: parts}"))
+    assert cell / "parts" / "meshes" / "cube.obj" in scenario_files(scenario)
+    sent = pickle.dumps(bundle_scenario(scenario))
+    cell.rename(tmp_path / "cell_gone")
+    monkeypatch.chdir(tmp_path)
+    loaded = pickle.loads(sent).load(root=tmp_path / "bundles")
+    assert loaded.package_paths["cell_parts"].startswith(str(tmp_path / "bundles"))
+    assert build_cell_diagram(loaded, []).plant.HasModelInstanceNamed("crate")
