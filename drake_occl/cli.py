@@ -519,7 +519,7 @@ def _inspect(args):
     from drake_occl.cell_diagram import build_cell_diagram
     from drake_occl.layout import load_layout
     from drake_occl.meshcat_view import camera_count_legend, show_poses
-    from drake_occl.poses import LabeledPose, PoseResolver, scenario_poses
+    from drake_occl.poses import LabeledPose, PoseResolver, RandomPoseSampler, scenario_poses
     from drake_occl.scenario import load_scenario
 
     _check_output("--html", args.html)
@@ -527,7 +527,11 @@ def _inspect(args):
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
     cell = build_cell_diagram(scenario, [])
-    poses = scenario_poses(cell, scenario)
+    collisions = []  # named poses in collision: shown, to look at, and said
+    poses = scenario_poses(cell, scenario, collisions)
+    for error in collisions:
+        print(f"drake-occl inspect: {error} (shown, the contacts as red points)",
+              file=sys.stderr)
     if args.pose is None:
         pose_sets = [(s.name, poses[s.name]) for s in scenario.scenarios]
     elif args.pose in poses:
@@ -546,7 +550,10 @@ def _inspect(args):
         counts = _camera_counts(scenario, layout, [name for name, _ in pose_sets])
         legend = camera_count_legend(len(layout.cameras))
     meshcat = _start_meshcat()
-    points = show_poses(meshcat, scenario, layout, pose_sets, args.show_covered, counts)
+    sampler = RandomPoseSampler(cell)
+    contacts = [sampler.contact_points(pose.q) for _, ps in pose_sets for pose in ps]
+    points = show_poses(meshcat, scenario, layout, pose_sets, args.show_covered, counts,
+                        contacts)
     print(f"{sum(len(p) for _, p in pose_sets)} poses, {points} voxels drawn as point clouds",
           file=sys.stderr)
     _finish_meshcat(meshcat, args.html, serve=args.serve or not args.html, extra_html=legend)

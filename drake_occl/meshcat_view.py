@@ -6,7 +6,8 @@ Scene tree: ``/cell`` (the robots and fixtures, by MeshcatVisualizer),
 ``/cameras/<name>`` (frustum outlines), ``/critical_regions/<name>`` (box
 outlines), ``/voxels/<frame>/occluded`` (magenta) and ``/voxels/<frame>/
 out_of_sight`` (grey) point clouds, ``/voxels/<frame>/covered`` (green, only when
-asked), and for a simulation ``/guard/<motion>`` (the swept volume: red when the
+asked), ``/contacts/<frame>`` (red: where bodies of a pose in collision touch),
+and for a simulation ``/guard/<motion>`` (the swept volume: red when the
 guard warned, green when clear). One frame of voxels is visible at a time.
 Coloured by camera count (``inspect --by-cameras``), a frame holds
 ``/voxels/<frame>/seen_by_<k>`` clouds instead: the voxels k cameras cover
@@ -28,6 +29,8 @@ COLOURS = {OCCLUDED: ("occluded", (1.0, 0.0, 1.0)), OUT_OF_SIGHT: ("out_of_sight
 # Voxels covered by 0, 1, 2, 3 and more cameras: grey, red, orange, green, blue.
 CAMERA_COUNT_COLOURS = [(0.5, 0.5, 0.5), (0.9, 0.1, 0.1), (1.0, 0.6, 0.0), (0.1, 0.7, 0.2),
                         (0.1, 0.4, 0.9)]
+# The vertical field of view of meshcat's default camera [deg] (three.js, set by meshcat).
+MESHCAT_FOV_DEG = 75.0
 # Seconds of animation per pose when stepping through poses.
 POSE_SECONDS = 1.0
 
@@ -37,12 +40,26 @@ def start_meshcat() -> Meshcat:
     return Meshcat(MeshcatParams(host="localhost"))
 
 
-def look_at_workspace(meshcat, grid):
-    """Points meshcat's camera at the work space from a front-left corner above it."""
+def look_at_workspace(meshcat, grid, fill=0.9, elevation_deg=35.0):
+    """Points meshcat's camera at the work space's centre from above its front-left
+    (-x, -y) corner, as near as leaves the box's corners inside ``fill`` of the
+    view's height (and so of its width, which is wider): the cell fills the page."""
     centre = 0.5 * (grid.min + grid.max)
     extent = grid.max - grid.min
-    eye = centre + np.array([-0.9 * extent[0], -1.1 * extent[1], 1.2 * extent[2] + 1.0])
-    meshcat.SetCameraPose(eye, centre)
+    across = -extent[:2] / np.linalg.norm(extent[:2])
+    elevation = np.radians(elevation_deg)
+    back = np.array([*(np.cos(elevation) * across), np.sin(elevation)])  # centre to eye
+    right = np.cross([0.0, 0.0, 1.0], back)
+    right /= np.linalg.norm(right)
+    up = np.cross(back, right)
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) - 0.5
+    offsets = corners * extent
+    sideways = np.abs(offsets @ np.array([right, up]).T).max(axis=1)  # (8,) in the image
+    along = offsets @ back  # (8,) towards the eye
+    tan_half = np.tan(np.radians(MESHCAT_FOV_DEG) / 2)
+    # Each corner is inside the view when sideways <= fill * tan_half * (distance - along).
+    distance = float(np.max(along + sideways / (fill * tan_half)))
+    meshcat.SetCameraPose(centre + distance * back, centre)
 
 
 @contextlib.contextmanager
@@ -150,11 +167,14 @@ def animate_frames(meshcat, paths, times):
             meshcat.SetProperty(path, "visible", j == k, time)
 
 
-def show_poses(meshcat, scenario, layout, pose_sets, show_covered=False, counts=None):
+def show_poses(meshcat, scenario, layout, pose_sets, show_covered=False, counts=None,
+               contacts=None):
     """The cell, cameras, regions and the voxels of each pose, one pose per second of
     animation, as the station's detector labels them, or with ``counts`` (per pose
     in order, (grid.count,) uint8 camera counts) by how many cameras cover them.
-    ``pose_sets``: (scenario name, LabeledPose list). Returns the point count."""
+    ``pose_sets``: (scenario name, LabeledPose list). ``contacts``: per pose in
+    order, (K, 3) points where bodies touch, drawn as large red points under
+    ``/contacts``. Returns the voxel point count."""
     station = make_occlusion_cell(scenario, layout, meshcat=meshcat)
     detector = station.GetSubsystemByName("occlusion_detector")
     context = station.CreateDefaultContext()
@@ -177,8 +197,20 @@ def show_poses(meshcat, scenario, layout, pose_sets, show_covered=False, counts=
                                              len(layout.cameras), show_covered)
             paths.append(path)
             times.append(k * POSE_SECONDS)
+            if contacts is not None and len(contacts[k]):
+                contact_path = f"/contacts/{k:03d}_{name}_{pose.name}"
+                draw_points(meshcat, contact_path, contacts[k], (1.0, 0.0, 0.0),
+                            3 * detector.grid.size)
+                show_during(meshcat, contact_path, k * POSE_SECONDS, (k + 1) * POSE_SECONDS)
         animate_frames(meshcat, paths, times)
     return points
+
+
+def show_during(meshcat, path, start, end):
+    """Makes ``path`` visible from ``start`` to ``end`` in meshcat's recording."""
+    meshcat.SetProperty(path, "visible", False, 0.0)
+    meshcat.SetProperty(path, "visible", True, start)
+    meshcat.SetProperty(path, "visible", False, end)
 
 
 def show_run(meshcat, layout, scenario, frames, detector, guard, decisions, max_frames=40):
@@ -205,6 +237,4 @@ def show_run(meshcat, layout, scenario, frames, detector, guard, decisions, max_
         path = f"/guard/{index:02d}_{motion.robot}_{motion.name}_{decision.decision}"
         draw_points(meshcat, path, grid.centres_of(np.flatnonzero(guard.swept[index])),
                     rgb, grid.size * 0.6)
-        meshcat.SetProperty(path, "visible", False, 0.0)
-        meshcat.SetProperty(path, "visible", True, motion.start)
-        meshcat.SetProperty(path, "visible", False, motion.end)
+        show_during(meshcat, path, motion.start, motion.end)

@@ -148,13 +148,19 @@ class PoseResolver:
             raise InputError(self.source, field, f"unknown pose name '{name}'")
         return self.positions(scenario.named_poses[name], f"named_poses.{name}")
 
-    def collision_free(self, q, field) -> np.ndarray:
-        """``q``, checked to hold no robot in contact; raises InputError naming the pair."""
+    def collision_free(self, q, field, collisions=None) -> np.ndarray:
+        """``q``, checked to hold no robot in contact; raises InputError naming the
+        pairs, or, given a ``collisions`` list, appends that error to it (once per
+        field) and returns ``q`` all the same (to show the pose)."""
         self._checker = getattr(self, "_checker", None) or RandomPoseSampler(self.cell)
         pairs = self._checker.colliding_pairs(q)
         if pairs:
-            raise InputError(self.source, field, "the pose is in collision: " + "; ".join(
+            error = InputError(self.source, field, "the pose is in collision: " + "; ".join(
                 f"{a} touches {b}" for a, b in sorted(pairs)))
+            if collisions is None:
+                raise error
+            if all(known.field != field for known in collisions):
+                collisions.append(error)
         return q
 
 
@@ -189,6 +195,12 @@ class RandomPoseSampler:
         """Whether any robot geometry penetrates another geometry at ``q``."""
         return bool(self._robot_contacts(q))
 
+    def contact_points(self, q) -> np.ndarray:
+        """(K, 3) float64 points [m] in W halfway between the deepest points of each
+        of the K robot contacts at ``q``."""
+        contacts = self._robot_contacts(q)
+        return np.array([0.5 * (p.p_WCa + p.p_WCb) for p in contacts]).reshape(-1, 3)
+
     def colliding_pairs(self, q) -> set[tuple[str, str]]:
         """The ("model::body", "model::body") pairs in contact at ``q`` that involve a
         robot, each in name order."""
@@ -219,10 +231,12 @@ class RandomPoseSampler:
             "such filters); else check the cell layout and the joint limits")
 
 
-def scenario_poses(cell, scenario) -> dict[str, list[LabeledPose]]:
+def scenario_poses(cell, scenario, collisions=None) -> dict[str, list[LabeledPose]]:
     """Every pose of every scenario of a scenario file, by scenario name, in order.
 
-    Random poses are reproducible from each scenario's seed.
+    Random poses are reproducible from each scenario's seed. A named pose in
+    collision is an InputError, or, given a ``collisions`` list, kept and its
+    error appended (to show what collides, as ``inspect`` does).
     """
     resolver = PoseResolver(cell, scenario.source)
     sampler = None
@@ -234,7 +248,7 @@ def scenario_poses(cell, scenario) -> dict[str, list[LabeledPose]]:
             where = f"{field}.poses[{j}]"
             if isinstance(pose, str):
                 q = resolver.collision_free(resolver.named(scenario, pose, where),
-                                            f"named_poses.{pose}")
+                                            f"named_poses.{pose}", collisions)
                 poses.append(LabeledPose(pose, q))
             else:
                 poses.append(LabeledPose(f"pose_{j}", resolver.positions(pose, where)))

@@ -24,6 +24,16 @@ def screenshot_is_a_picture(url, tmp_path):
     return pixels.std() > 0.05 and colours > 50
 
 
+def coloured_extent(url, tmp_path):
+    """(height, width) shares of a 900 x 650 screenshot that the strongly coloured
+    pixels (robots, voxels, frusta, regions; not the grey floor and sky) span."""
+    shot = tmp_path / "framed.png"
+    chromium(url, tmp_path, "--window-size=900,650", f"--screenshot={shot}")
+    pixels = imread(shot)[30:, :, :3]  # below meshcat's controls bar
+    rows, columns = np.nonzero(pixels.max(axis=2) - pixels.min(axis=2) > 0.5)
+    return np.ptp(rows) / 650, np.ptp(columns) / 900
+
+
 def drake_occl(*args):
     return subprocess.run([sys.executable, "-m", "drake_occl.cli", *map(str, args)],
                           capture_output=True, text=True, timeout=300)
@@ -45,6 +55,21 @@ def test_inspect_saves_a_static_page_with_voxels_and_frusta(cell, tmp_path):
             "critical_regions", "east", "cell"} <= names
     assert "covered" not in names
     assert screenshot_is_a_picture(page.as_uri(), tmp_path)
+    height, width = coloured_extent(page.as_uri(), tmp_path)
+    assert height > 0.6 and width > 0.4  # the work space framed, not a speck far away
+
+
+def test_inspect_shows_a_named_pose_in_collision_and_says_so(write_cell, cell_yaml, tmp_path):
+    (tmp_path / "layout.yaml").write_text(LAYOUT)
+    scenario = write_cell(cell_yaml(named_poses="\n  ready: {arm: [0, 1.5, 0, 0, 1.57, 0]}"))
+    page = tmp_path / "collides.html"
+    result = drake_occl("inspect", scenario, "--layout", tmp_path / "layout.yaml", "--html", page)
+    assert result.returncode == 0, result.stderr
+    said = [line for line in result.stderr.splitlines() if "in collision" in line]
+    assert len(said) == 1 and "named_poses.ready" in said[0]
+    assert "arm::link_4 touches floor" in said[0]
+    names = scene_tree(page.as_uri(), tmp_path)
+    assert {"contacts", "000_ready_ready", "voxels", "cell"} <= names
 
 
 def test_simulate_saves_an_animation_with_the_guard(cell, tmp_path):
