@@ -6,6 +6,8 @@ cameras and the critical regions, so a cell designer sees at a glance which
 parts of the cell a layout leaves unwatched.
 """
 
+import textwrap
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -60,14 +62,21 @@ def worst_pose_panels(results) -> list:
              "uncovered", r.worst_pose.labels) for r in results]
 
 
+MAP_LEGEND = ("magenta: occluded share of the column, grey: out of sight, red: cameras, "
+              "blue: critical regions")
+
+
 def save_coverage_maps(path, grid, panels, cameras=(), regions=()):
     """Writes the maps, one per (title, labels) panel, to a picture file (its format
     from the name) or to a binary file object (PNG)."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), squeeze=False)
+    width = 4.2 * len(panels)
+    # The legend in lines that fit the figure (at 8 points, about 14 characters an inch).
+    legend = textwrap.wrap(MAP_LEGEND, int(13 * width))
+    fig, axes = plt.subplots(1, len(panels), figsize=(width, 3.8 + 0.12 * len(legend)),
+                             squeeze=False)
     for ax, (title, labels) in zip(axes[0], panels):
         draw_coverage_map(ax, grid, labels, cameras, regions, title)
-    fig.text(0.01, 0.01, "magenta: occluded share of the column, grey: out of sight, "
-             "red: cameras, blue: critical regions", fontsize=8)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.text(0.01, 0.01, "\n".join(legend), fontsize=8)
+    fig.tight_layout(rect=(0, 0.045 * len(legend), 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)

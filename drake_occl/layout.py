@@ -21,6 +21,10 @@ from drake_occl.yaml_files import load_typed
 PITCH_RANGE_DEG = {"at_least": -90.0, "at_most": 90.0}
 # The keys every camera of a layout file must give (None until loaded).
 REQUIRED_KEYS = ("position", "yaw_deg", "pitch_deg")
+# The resolution of the layouts the tool makes: what a person mounting a camera can
+# set, a millimetre and a hundredth of a degree (decimals of metres and degrees).
+POSITION_DECIMALS = 3
+ANGLE_DECIMALS = 2
 
 
 @dataclasses.dataclass
@@ -45,6 +49,16 @@ class Layout:
     """The cameras of a cell."""
 
     cameras: list[CameraPose] = dataclasses.field(default_factory=list)
+
+
+def mountable_camera(name, position, yaw_deg, pitch_deg, roll_deg=0.0) -> CameraPose:
+    """A camera the tool proposes, rounded to POSITION_DECIMALS and ANGLE_DECIMALS:
+    its layout file reads ``2.188``, not ``2.1875000000000004``, and the figures
+    reported for it are those of the rounded pose, since it is the one evaluated."""
+    return CameraPose(name=name, position=[round(float(p), POSITION_DECIMALS) for p in position],
+                      yaw_deg=round(float(yaw_deg), ANGLE_DECIMALS),
+                      pitch_deg=round(float(pitch_deg), ANGLE_DECIMALS),
+                      roll_deg=round(float(roll_deg), ANGLE_DECIMALS))
 
 
 def camera_pose_in_world(position, yaw, pitch, roll=0.0) -> RigidTransform:

@@ -28,7 +28,7 @@ from pymoo.core.repair import Repair
 from pymoo.core.sampling import Sampling
 
 from drake_occl.errors import InputError
-from drake_occl.layout import CameraPose, Layout
+from drake_occl.layout import Layout, mountable_camera
 
 # Covered ratios are sums of float volumes: allow their rounding in G <= 0.
 COVERAGE_SLACK = 1e-9
@@ -46,12 +46,13 @@ def placement_bounds(placement, num_cameras):
 
 
 def layout_from_vector(placement, x) -> Layout:
-    """The layout of a decision vector (4 * num_cameras,)."""
+    """The layout of a decision vector (4 * num_cameras,), rounded as the layout file
+    is (layout.mountable_camera): every layout the optimizer evaluates is one it
+    can write."""
     x = np.asarray(x, dtype=float).reshape(-1, 4)
-    return Layout([
-        CameraPose(name=f"cam{i}", position=[float(px), float(py), float(placement.height)],
-                   yaw_deg=float(yaw), pitch_deg=float(pitch), roll_deg=float(placement.roll_deg))
-        for i, (px, py, pitch, yaw) in enumerate(x)])
+    return Layout([mountable_camera(f"cam{i}", [px, py, placement.height], yaw, pitch,
+                                    placement.roll_deg)
+                   for i, (px, py, pitch, yaw) in enumerate(x)])
 
 
 def vector_from_layout(layout) -> np.ndarray:

@@ -70,6 +70,9 @@ def test_commission_writes_a_self_contained_page_and_the_figures(write_cell, cel
     assert len(pictures) == 2 + 1  # a depth image per camera, a map per scenario
     for picture in pictures:
         assert picture.std() > 0.02  # not a blank picture
+    # The map's legend (dark text in its bottom rows) ends before the right edge.
+    legend = pictures[-1][-int(0.12 * len(pictures[-1])):, :, :3].min(axis=2)
+    assert legend.min() < 0.3 and legend[:, -8:].min() > 0.9
     dom = chromium(out.joinpath("index.html").as_uri(), tmp_path, "--dump-dom").stdout
     for words in ("north_cam", "west_cam", "Critical regions", "one camera down", "east",
                   'href="scene.html"'):
