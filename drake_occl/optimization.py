@@ -33,6 +33,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 import time
 from pathlib import Path
 
@@ -148,8 +149,10 @@ def run_optimization(settings, progress=print, session=None):
                              max_voxels=settings.max_voxels)
     config = _resolved_config(settings, scenario)
     manual = manual_layouts(scenario, config["cameras"], progress)  # before the long part
-    # The generation budget may grow and the workers change: neither changes the run.
-    same_run = {k: v for k, v in config.items() if k not in ("generations", "workers")}
+    # The generation budget may grow (and the budgets scaled with it) and the workers
+    # change: none of them changes the run.
+    same_run = {k: v for k, v in config.items()
+                if k not in ("generations", "workers", *config["scaled"])}
     folder = RunFolder(settings.out, run_identity(settings.scenario, same_run,
                                                   [path for path, _ in manual]))
     with folder.lock:
@@ -174,8 +177,11 @@ def _run(settings, progress, session, scenario, config, manual, folder, checkpoi
                                          [settings.single] if settings.single else None,
                                          config["objective"])
         termination = get_termination("n_gen", config["generations"])
+        progress(_budgets_line(config))
+        clock = RunClock(config, library_rendered=checkpoint is not None,
+                         generations_done=checkpoint.generations_done if checkpoint else 0)
         if checkpoint is None:
-            seeds, candidates = _seed_layouts(problem, config, manual, progress)
+            seeds, candidates = _seed_layouts(problem, config, manual, progress, clock)
             algorithm = make_algorithm(settings.single, config["population"], seeds,
                                        NearestCandidate(candidates))
             algorithm.setup(problem, termination=termination, seed=config["seed"])
@@ -187,16 +193,19 @@ def _run(settings, progress, session, scenario, config, manual, folder, checkpoi
             history = restore_checkpoint(algorithm, checkpoint)
         library = session.evaluator.library
         started = time.monotonic()
-        done_before = len(history)
         while algorithm.has_next():
+            generation_started = time.monotonic()
             algorithm.next()
+            rendered_before, densify_started = library.misses, time.monotonic()
             _densify(problem, algorithm, config, len(history) + 1, progress)
             history.append(_history_row(algorithm, problem, len(history) + 1,
                                         time.monotonic() - started, library))
             folder.save(algorithm, history, extra={"library": algorithm.repair.cameras})
-            progress(_progress_line(history, config["generations"], done_before,
+            clock.generation(time.monotonic() - generation_started,
+                             library.misses - rendered_before, time.monotonic() - densify_started)
+            progress(_progress_line(history, config["generations"], clock,
                                     time.monotonic() - started, problem.objective_names))
-        front = _refined_front(problem, algorithm, config, progress)
+        front = _refined_front(problem, algorithm, config, progress, clock)
         pareto = _write_results(folder, front, problem, history, config, manual, library)
     finally:
         if own_session:
@@ -204,7 +213,7 @@ def _run(settings, progress, session, scenario, config, manual, folder, checkpoi
     return pareto
 
 
-def _seed_layouts(problem, config, manual, progress):
+def _seed_layouts(problem, config, manual, progress, clock):
     """Stages 1 and 2: the candidate library rendered up front (with the manual
     layouts' cameras), and the seeds of the first population: the manual layouts
     (warm start) and greedy-and-swap layouts from the library. Returns (seeds,
@@ -215,11 +224,13 @@ def _seed_layouts(problem, config, manual, progress):
     candidates = np.concatenate([*[s.reshape(-1, 4) for s in seeds], candidates])
     candidates = NearestCandidate(candidates).cameras  # without repeats, in order
     library = problem.evaluator.library
-    started = time.monotonic()
+    started, before = time.monotonic(), library.misses
     library.ensure(layout_from_vector(problem.placement, candidates.ravel()).cameras)
+    clock.rendered(library.misses - before, time.monotonic() - started)
+    clock.library_left = 0
     progress(f"candidate library: {len(candidates)} cameras rendered on "
              f"{len(problem.evaluator.pose_list)} poses in {_clock(time.monotonic() - started)} "
-             f"({library.nbytes / 2**20:.0f} MB)")
+             f"({library.nbytes / 2**20:.0f} MB); remaining {clock.remaining()}")
     for weights in _seed_weights(problem.n_obj):
         x = greedy_swap(problem, candidates, problem.num_cameras, weights)
         seeds.append(x)
@@ -267,7 +278,7 @@ def _seed_weights(num_objectives):
     return weights
 
 
-def _refined_front(problem, algorithm, config, progress):
+def _refined_front(problem, algorithm, config, progress, clock):
     """Stage 4: the non-dominated set of the final population's front and its refined
     layouts. Returns [(x, F, G)], sorted by F.
 
@@ -294,15 +305,19 @@ def _refined_front(problem, algorithm, config, progress):
             if x is None:
                 continue
         started.append(x)
-        before = library.misses
+        before, start_time = library.misses, time.monotonic()
         x, score = refine(problem, x, budget)
         budget -= library.misses - before
+        clock.rendered(library.misses - before, time.monotonic() - start_time)
+        clock.refine_left = max(budget, 0)
         F, G = problem.objectives_of(layout_from_vector(problem.placement, x))
         members.append((x, F, G))
         if best is None or score < best[1]:
             best = (x, score)
         progress(f"refined start {len(started)} ({library.misses - before} cameras): "
-                 + ", ".join(f"{n} {f:.2f} %" for n, f in zip(problem.objective_names, F)))
+                 + ", ".join(f"{n} {f:.2f} %" for n, f in zip(problem.objective_names, F))
+                 + f"; {budget} of {config['refine_cameras']} cameras left, remaining "
+                 f"{clock.remaining()}")
     return _non_dominated(members)
 
 
@@ -344,11 +359,15 @@ def _resolved_config(settings, scenario):
         "voxel_size": scenario.workspace.voxel_size,
         "single": settings.single,
         "warm_start": settings.warm_start,
-        "candidates": _given(settings.candidates, opt.candidates),
-        "densify_cameras": _given(settings.densify_cameras, opt.densify_cameras),
-        "refine_cameras": _given(settings.refine_cameras, opt.refine_cameras),
         "objective": settings.objective,
     }
+    scaled = default_budgets(config["population"], config["generations"])
+    config["scaled"] = []
+    for key in scaled:
+        config[key] = _given(getattr(settings, key), getattr(opt, key))
+        if config[key] is None:
+            config[key] = scaled[key]
+            config["scaled"].append(key)
     for key, least in (("cameras", 1), ("population", 2), ("generations", 1),
                        ("candidates", 1), ("densify_cameras", 0), ("refine_cameras", 0)):
         if config[key] < least:
@@ -358,6 +377,34 @@ def _resolved_config(settings, scenario):
         raise InputError("--workers", None, f"must be at least 1, got {settings.workers}")
     config["workers"] = settings.workers
     return config
+
+
+# The searches' budgets [cameras rendered] of a run of the paper's size, population
+# x generations = PAPER_EVALUATIONS, and the least a smaller run's defaults give.
+FULL_BUDGETS = {"candidates": 400, "densify_cameras": 600, "refine_cameras": 800}
+LEAST_BUDGETS = {"candidates": 24, "densify_cameras": 30, "refine_cameras": 40}
+PAPER_EVALUATIONS = 40 * 100
+
+
+def default_budgets(population, generations) -> dict[str, int]:
+    """The budgets a run of ``population`` x ``generations`` gets by default: the
+    full ones times sqrt(population x generations / PAPER_EVALUATIONS), at most the
+    full ones (the paper's size and larger) and at least LEAST_BUDGETS. A square
+    root, since a search 1/100 the size still needs a library to choose from:
+    8 x 3 renders 31, 46 and 62 cameras, 20 x 30 renders 155, 232 and 310."""
+    share = min(1.0, math.sqrt(population * generations / PAPER_EVALUATIONS))
+    return {key: min(full, max(LEAST_BUDGETS[key], round(full * share)))
+            for key, full in FULL_BUDGETS.items()}
+
+
+def _budgets_line(config):
+    """The progress line that states the run's budgets and where they come from."""
+    given = [key for key in FULL_BUDGETS if key not in config["scaled"]]
+    return (f"budgets: {config['candidates']} library cameras, {config['densify_cameras']} "
+            f"densify, {config['refine_cameras']} refinement"
+            + (f" (scaled to population {config['population']} x {config['generations']} "
+               f"generations" + (f"; given: {', '.join(given)})" if given else ")")
+               if config["scaled"] else " (as given)"))
 
 
 def _given(value, default):
@@ -378,14 +425,57 @@ def _history_row(algorithm, problem, generation, elapsed, library):
     return row
 
 
-def _progress_line(history, generations, done_before, elapsed, names):
+def _progress_line(history, generations, clock, elapsed, names):
     row = history[-1]
-    done_now = len(history) - done_before
-    remaining = elapsed / done_now * (generations - len(history))
     best = ", ".join(f"{n} {row[f'best_{n}_pct']:.2f} %" for n in names)
     return (f"generation {row['generation']}/{generations}  evaluations {row['evaluations']}  "
             f"cameras rendered {row['cameras_rendered']}  elapsed {_clock(elapsed)}  "
-            f"remaining ~{_clock(remaining)}  best: {best}")
+            f"remaining {clock.remaining()} (all stages)  best: {best}")
+
+
+class RunClock:
+    """The estimate of a run's remaining time over all its stages: the cameras still
+    to render (library, densify rounds, refinement budget) at the measured seconds
+    per rendered camera, plus the NSGA-II generations left at their measured
+    seconds apart from rendering. Stages report what they took (``rendered``,
+    ``generation``); ``remaining`` is "?" until a rate is measured."""
+
+    def __init__(self, config, library_rendered=False, generations_done=0):
+        self.config = config
+        self.library_left = 0 if library_rendered else config["candidates"]
+        self.refine_left = config["refine_cameras"]
+        self.generations_done = generations_done
+        self.render_s, self.renders = 0.0, 0
+        self.search_s, self.searched = 0.0, 0
+
+    def rendered(self, count, seconds):
+        """``count`` cameras rendered in ``seconds``."""
+        self.render_s += seconds
+        self.renders += count
+
+    def generation(self, seconds, rendered, render_seconds):
+        """One generation done in ``seconds``, of which ``render_seconds`` went to
+        the ``rendered`` cameras of its densify round."""
+        self.generations_done += 1
+        self.rendered(rendered, render_seconds)
+        self.search_s += seconds - render_seconds
+        self.searched += 1
+
+    def remaining(self) -> str:
+        """"~H:MM:SS" left, "?" before any camera was rendered; "+ NSGA-II" while
+        no generation was measured."""
+        config = self.config
+        rounds = min(DENSIFY_ROUNDS, config["generations"])
+        when = [round(k * config["generations"] / rounds) for k in range(1, rounds + 1)]
+        densify_left = (config["densify_cameras"] // rounds) * sum(
+            w > self.generations_done for w in when)
+        cameras = self.library_left + densify_left + self.refine_left
+        generations = config["generations"] - self.generations_done
+        if cameras and not self.renders:
+            return "?"
+        seconds = cameras * self.render_s / max(self.renders, 1)
+        seconds += generations * self.search_s / max(self.searched, 1)
+        return f"~{_clock(seconds)}" + (" + NSGA-II" if generations and not self.searched else "")
 
 
 def _clock(seconds):

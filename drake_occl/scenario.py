@@ -127,12 +127,15 @@ class OptimizerConfig:
     population: int = 40
     generations: int = 100
     seed: int = 0
+    # The budgets below, in cameras rendered; None (the default) scales them with
+    # population x generations: 400, 600 and 800 at the paper's 40 x 100 and above,
+    # less for a smaller run (optimization.default_budgets).
     # Candidate cameras rendered up front: the seeding's choice and NSGA-II's library.
-    candidates: int = 400
+    candidates: int | None = None
     # New cameras added to the library around the best layouts during NSGA-II.
-    densify_cameras: int = 600
+    densify_cameras: int | None = None
     # New cameras the refinement after NSGA-II may render (0: no refinement).
-    refine_cameras: int = 800
+    refine_cameras: int | None = None
 
 
 @dataclasses.dataclass
@@ -335,9 +338,9 @@ def _check(scenario, max_voxels):
     validation.integer(src, "optimizer.population", opt.population, at_least=2)
     validation.integer(src, "optimizer.generations", opt.generations, at_least=1)
     validation.seed(src, "optimizer.seed", opt.seed)
-    validation.integer(src, "optimizer.candidates", opt.candidates, at_least=1)
-    validation.integer(src, "optimizer.densify_cameras", opt.densify_cameras, at_least=0)
-    validation.integer(src, "optimizer.refine_cameras", opt.refine_cameras, at_least=0)
+    for key, least in (("candidates", 1), ("densify_cameras", 0), ("refine_cameras", 0)):
+        if getattr(opt, key) is not None:
+            validation.integer(src, f"optimizer.{key}", getattr(opt, key), at_least=least)
 
 
 def _named_entries(src, list_field, entries):

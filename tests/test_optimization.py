@@ -1,12 +1,14 @@
 """The placement optimization on the small optimization cell, and a short run on the default one."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from drake_occl.cli import main
+from drake_occl.layout import load_layout
 from drake_occl.optimization import OptimizationSettings, run_optimization
 from drake_occl.scenario import load_scenario
 
@@ -43,6 +45,12 @@ def test_run_writes_its_files_and_the_figures_equal_detect(small_cell, tmp_path,
     history = (out / "history.csv").read_text().splitlines()
     assert history[0].startswith("generation,evaluations") and len(history) == 1 + 3
     for solution in pareto["solutions"]:
+        # Millimetres and hundredths of a degree, as written; detect of that file
+        # gives the figures the run reported.
+        for camera in load_layout(out / solution["file"]).cameras:
+            assert all(round(p, 3) == p for p in camera.position)
+            assert all(round(a, 2) == a for a in (camera.yaw_deg, camera.pitch_deg))
+        assert not re.search(r"\d\.\d{4}", (out / solution["file"]).read_text())
         assert main(["detect", str(small_cell), "--layout", str(out / solution["file"]),
                      "--json"]) == 0
         detected = json.loads(capsys.readouterr().out)
@@ -288,3 +296,27 @@ def test_refinement_starts_again_in_other_basins_within_its_budget(small_cell, t
     assert len(starts) >= 2
     # 12 candidates up front, then at most the budget and the last round (8 cameras).
     assert 12 < pareto["visibility_library"]["misses"] <= 12 + 300 + 8
+
+
+def test_budgets_scale_with_the_run_and_given_ones_win(write_cell, optimization_cell_yaml,
+                                                       tmp_path):
+    from drake_occl.optimization import FULL_BUDGETS, default_budgets
+    assert default_budgets(40, 100) == FULL_BUDGETS == {
+        "candidates": 400, "densify_cameras": 600, "refine_cameras": 800}
+    assert default_budgets(80, 200) == FULL_BUDGETS
+    assert default_budgets(8, 3) == {"candidates": 31, "densify_cameras": 46,
+                                     "refine_cameras": 62}
+    cell = write_cell(optimization_cell_yaml(optimizer="{population: 4, generations: 2, seed: 1}"))
+    lines = []
+    pareto = run_optimization(OptimizationSettings(str(cell), str(tmp_path / "a"),
+                                                   refine_cameras=10), progress=lines.append)
+    assert pareto["candidates"] == 24 and pareto["refine_cameras"] == 10
+    assert pareto["densify_cameras"] == 30
+    assert lines[0] == ("budgets: 24 library cameras, 30 densify, 10 refinement (scaled to "
+                        "population 4 x 2 generations; given: refine_cameras)")
+    library = next(line for line in lines if line.startswith("candidate library"))
+    assert "remaining ~" in library and "+ NSGA-II" in library
+    generations = [line for line in lines if line.startswith("generation ")]
+    assert len(generations) == 2 and all("(all stages)" in line for line in generations)
+    assert "remaining ~0:00:00" in [line for line in lines if line.startswith("refined")][-1]
+    assert pareto["visibility_library"]["misses"] <= 24 + 2 + 30 + 10 + 8  # a batch over
