@@ -107,7 +107,8 @@ def _parser():
                           "ADDRESS")
     optimize.add_argument("--candidates", type=_whole(at_least=1),
                           help="candidate cameras rendered up front for the seeding search "
-                          "(optimizer.candidates)")
+                          "(optimizer.candidates; these three budgets default to 400, 600, "
+                          "800 at population 40 x 100 generations, less for a smaller run)")
     optimize.add_argument("--densify-cameras", type=_whole(at_least=0),
                           help="new cameras added to the library around the best layouts during "
                           "NSGA-II (optimizer.densify_cameras)")
