@@ -164,7 +164,17 @@ scenarios: [{name: s, poses: [ready, handshake]}]
     with pytest.raises(InputError, match="collision: left::link_. touches right::link_") as error:
         scenario_poses(cell, scenario)
     assert error.value.field == "named_poses.handshake"
-    assert signed_distance_collisions(cell, PoseResolver(cell, "").named(scenario, "handshake", ""))
+    handshake = PoseResolver(cell, "").named(scenario, "handshake", "")
+    assert signed_distance_collisions(cell, handshake)
+    # For inspect: kept, and said once.
+    collisions = []
+    kept = scenario_poses(cell, scenario, collisions)["s"]
+    assert [p.name for p in kept] == ["ready", "handshake"]
+    assert [e.field for e in collisions] == ["named_poses.handshake"]
+    # The contacts lie between the arms' bases (x = 0 and 1.8), in the air.
+    points = RandomPoseSampler(cell).contact_points(handshake)
+    assert len(points)
+    assert np.all((points[:, 0] > 0.2) & (points[:, 0] < 1.6) & (points[:, 2] > 0.3))
 
 
 def test_no_valid_pose_names_the_most_frequent_contacts(arm_inside_a_block):
