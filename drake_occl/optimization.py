@@ -316,7 +316,7 @@ def _refined_front(problem, algorithm, config, progress, clock):
             best = (x, score)
         progress(f"refined start {len(started)} ({library.misses - before} cameras): "
                  + ", ".join(f"{n} {f:.2f} %" for n, f in zip(problem.objective_names, F))
-                 + f"; {budget} of {config['refine_cameras']} cameras left, remaining "
+                 + f"; {max(budget, 0)} of {config['refine_cameras']} cameras left, remaining "
                  f"{clock.remaining()}")
     return _non_dominated(members)
 
