@@ -143,7 +143,8 @@ def _parser():
                           "ADDRESS")
     optimize.add_argument("--candidates", type=_cameras_to_render(at_least=1),
                           help="candidate cameras rendered up front for the seeding search "
-                          "(optimizer.candidates)")
+                          "(optimizer.candidates; these three budgets default to 400, 600, "
+                          "800 at population 40 x 100 generations, less for a smaller run)")
     optimize.add_argument("--densify-cameras", type=_cameras_to_render(at_least=0),
                           help="new cameras added to the library around the best layouts during "
                           "NSGA-II (optimizer.densify_cameras)")
@@ -594,7 +595,7 @@ def _inspect(args):
     from drake_occl.cell_diagram import build_cell_diagram
     from drake_occl.layout import load_layout
     from drake_occl.meshcat_view import camera_count_legend, show_poses
-    from drake_occl.poses import LabeledPose, PoseResolver, scenario_poses
+    from drake_occl.poses import LabeledPose, PoseResolver, RandomPoseSampler, scenario_poses
     from drake_occl.scenario import load_scenario
 
     _check_output("--html", args.html)
@@ -602,7 +603,11 @@ def _inspect(args):
     scenario = load_scenario(filename=args.scenario, voxel_size=args.voxel_size,
                              max_voxels=args.max_voxels)
     cell = build_cell_diagram(scenario, [])
-    poses = scenario_poses(cell, scenario)
+    collisions = []  # named poses in collision: shown, to look at, and said
+    poses = scenario_poses(cell, scenario, collisions)
+    for error in collisions:
+        print(f"drake-occl inspect: {error} (shown, the contacts as red points)",
+              file=sys.stderr)
     if args.pose is None:
         pose_sets = [(s.name, poses[s.name]) for s in scenario.scenarios]
     elif args.pose in poses:
@@ -621,7 +626,10 @@ def _inspect(args):
         counts = _camera_counts(scenario, layout, [name for name, _ in pose_sets])
         legend = camera_count_legend(len(layout.cameras))
     meshcat = _start_meshcat()
-    points = show_poses(meshcat, scenario, layout, pose_sets, args.show_covered, counts)
+    sampler = RandomPoseSampler(cell)
+    contacts = [sampler.contact_points(pose.q) for _, ps in pose_sets for pose in ps]
+    points = show_poses(meshcat, scenario, layout, pose_sets, args.show_covered, counts,
+                        contacts)
     print(f"{sum(len(p) for _, p in pose_sets)} poses, {points} voxels drawn as point clouds",
           file=sys.stderr)
     _finish_meshcat(meshcat, args.html, serve=args.serve or not args.html, extra_html=legend)
