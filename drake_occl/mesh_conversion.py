@@ -11,6 +11,8 @@ decimated to a triangle budget (fast-simplification's quadric decimation).
 """
 
 import dataclasses
+import io
+import struct
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -52,7 +54,13 @@ def load_mesh(path):
         raise InputError(path, None, f"unsupported mesh format '{path.suffix}' (supported: "
                          f"{', '.join(MESH_SUFFIXES)})")
     try:
-        mesh = trimesh.load(str(path), force="mesh", process=False)
+        if suffix == ".stl":
+            mesh = trimesh.load(io.BytesIO(_stl_bytes(path)), file_type="stl", force="mesh",
+                                process=False)
+        else:
+            mesh = trimesh.load(str(path), force="mesh", process=False)
+    except InputError:
+        raise
     except Exception as error:  # trimesh and pycollada raise many kinds
         raise InputError(path, None, f"cannot read the mesh: {first_line(error)}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
@@ -63,6 +71,26 @@ def load_mesh(path):
     elif suffix in (".gltf", ".glb"):
         mesh.apply_transform(_homogeneous(_Y_UP_TO_Z_UP))
     return mesh
+
+
+def _stl_bytes(path):
+    """A binary STL's bytes, or an ASCII STL's as UTF-8 (a CAD exporter's Latin-1 part
+    name would send trimesh to an encoding guesser it does not depend on); raises
+    InputError for a file that is neither."""
+    data = Path(path).read_bytes()
+    count = struct.unpack_from("<I", data, 80)[0] if len(data) >= 84 else None
+    if count is not None and len(data) == 84 + 50 * count:
+        return data
+    if data.lstrip().startswith(b"solid"):
+        try:
+            data.decode("utf-8")
+            return data
+        except UnicodeDecodeError:
+            return data.decode("latin-1").encode("utf-8")
+    binary = (f"{len(data)} bytes, under the 84 of a header" if count is None else
+              f"its header counts {count} triangles, {84 + 50 * count} bytes, it has {len(data)}")
+    raise InputError(path, None, f"not a valid STL file: not binary ({binary}) and not ASCII "
+                     "(it does not start with 'solid'); export it again as STL")
 
 
 def save_mesh(mesh, path):

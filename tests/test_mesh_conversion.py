@@ -69,6 +69,23 @@ def test_bad_mesh_files_name_the_file(tmp_path):
         load_mesh(tmp_path / "part.3ds")
 
 
+def test_a_garbage_stl_is_named_as_not_an_stl(tmp_path):
+    # 300 bytes whose header counts triangles the file does not hold, not starting with
+    # 'solid': trimesh would guess a text encoding with a module it does not depend on.
+    garbage = tmp_path / "garbage.stl"
+    garbage.write_bytes(bytes(range(256)) + b"\xff" * 44)
+    with pytest.raises(InputError, match=r"garbage.stl: not a valid STL file: not binary "
+                       r"\(its header counts \d+ triangles.*not ASCII"):
+        load_mesh(garbage)
+
+
+def test_an_ascii_stl_with_a_latin1_part_name_is_read(tmp_path):
+    box = trimesh.creation.box([0.8, 0.6, 0.75])
+    text = trimesh.exchange.stl.export_stl_ascii(box).replace("solid", "solid Bauteil_\xe4", 1)
+    (tmp_path / "table.stl").write_bytes(text.encode("latin-1"))
+    np.testing.assert_allclose(load_mesh(tmp_path / "table.stl").extents, [0.8, 0.6, 0.75])
+
+
 def test_decimation_of_slivers_and_small_parts_keeps_every_part(tmp_path):
     # A finely faceted cylinder (long slivers, which quadric collapse will not thin)
     # and a small box on top: CAD output that the collapse alone gets wrong.
