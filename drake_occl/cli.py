@@ -217,9 +217,9 @@ def _parser():
                             "machine's processors)")
 
     robot = commands.add_parser(
-        "import-robot", help="turn a vendor URDF into a Drake-ready package: meshes converted, "
-        "self-collisions filtered")
-    robot.add_argument("urdf", help="the robot's URDF")
+        "import-robot", help="turn a vendor URDF or MJCF into a Drake-ready package: meshes "
+        "converted, self-collisions filtered")
+    robot.add_argument("urdf", help="the robot's URDF or MJCF (MuJoCo XML)")
     robot.add_argument("--out", required=True, help="folder of the new package")
     robot.add_argument("--name", help="package and file name (default: the robot's name)")
     robot.add_argument("--max-triangles", type=_whole(at_least=4), metavar="N",
@@ -239,7 +239,7 @@ def _import_robot(args):
     if args.srdf is not None and not Path(args.srdf).is_file():
         raise InputError("--srdf", None, f"no such file '{args.srdf}'")
     if not Path(args.urdf).is_file():
-        raise InputError(args.urdf, None, "no such URDF file")
+        raise InputError(args.urdf, None, "no such model file")
     robot = import_robot(args.urdf, args.out, args.name, args.max_triangles, args.srdf,
                          args.mesh_format)
     print(import_summary(robot), file=sys.stderr)

@@ -7,7 +7,8 @@ writes a copy of the model file whose mesh references point at the converted
 files, into a cache keyed by the content of the model and of every mesh: the
 work is done once, and each process says once that it did it. A mesh file given
 directly as a model (a fixture from CAD) becomes an OBJ, which Drake's parser
-takes as a one-body model named after the file.
+takes as a one-body model named after the file; an MJCF file gets a cached copy
+made Drake-ready by drake_occl.mjcf_models.
 """
 
 import dataclasses
@@ -108,6 +109,8 @@ def drake_ready_model(url, local_path, package_xmls=()) -> str:
             convert_mesh(local_path, target)
             _say_converted(local_path, 1, target.parent)
         return "file://" + str(target)
+    if suffix == ".xml":
+        return "file://" + str(_drake_ready_mjcf(local_path))
     if suffix not in (".urdf", ".sdf"):
         return url
     tree = parse_model(local_path)
@@ -133,6 +136,22 @@ def drake_ready_model(url, local_path, package_xmls=()) -> str:
         write_model(tree, target)
         _say_converted(local_path, len(converted), folder)
     return "file://" + str(target)
+
+
+def _drake_ready_mjcf(path):
+    """The cached Drake-ready copy of an MJCF file (drake_occl.mjcf_models)."""
+    from drake_occl.mjcf_models import make_drake_ready, read_mjcf  # it builds on this module
+
+    model = read_mjcf(path)
+    target = cache_dir() / _content_key([*model.sources, *(p for _, p in model.assets)]) \
+        / path.name
+    if not target.is_file():
+        notes = make_drake_ready(model, target.parent, copy_assets=False).notes
+        write_model(model.tree, target)
+        for note in notes:
+            print(f"drake-occl: {path}: {note} (once: the cache is keyed by content)",
+                  file=sys.stderr)
+    return target
 
 
 def write_model(tree, path):

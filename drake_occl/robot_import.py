@@ -1,4 +1,4 @@
-"""``drake-occl import-robot``: a vendor's URDF into a Drake-ready package.
+"""``drake-occl import-robot``: a vendor's URDF (or MJCF) into a Drake-ready package.
 
 The package folder gets ``package.xml``, ``NAME.urdf`` and ``meshes/``: every
 mesh converted to OBJ (or glTF) with COLLADA units and axes applied
@@ -23,6 +23,7 @@ from drake_occl.atomic_files import write_atomic
 from drake_occl.cell_diagram import check_visible_geometry
 from drake_occl.errors import InputError
 from drake_occl.mesh_conversion import convert_mesh, load_mesh
+from drake_occl.mjcf_models import import_mjcf, is_mjcf
 from drake_occl.model_meshes import DRAKE_NAMESPACE, mesh_references, parse_model, write_model
 from drake_occl.model_packages import (
     add_model_packages,
@@ -66,6 +67,7 @@ class ImportedRobot:
     height: float  # top of the geometry at the zero configuration [m]
     reach: float  # largest horizontal distance of the geometry from the base axis [m]
     joints: list  # (name, lower, upper, continuous): limits [rad or m], [-pi, pi] if continuous
+    notes: list = dataclasses.field(default_factory=list)  # one line per change to the model
 
 
 def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_format="obj",
@@ -75,14 +77,13 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
     ``samples``: the configurations sampled for the self-collision filters.
     """
     urdf, out = Path(urdf), Path(out)
+    if is_mjcf(urdf):  # MuJoCo XML
+        return import_mjcf(urdf, out, name, max_triangles, srdf, mesh_format, samples)
     tree = parse_model(urdf)
     root = tree.getroot()
     if root.tag != "robot":
         raise InputError(urdf, None, f"expected a URDF <robot>, got <{root.tag}>")
-    name = name or root.get("name") or urdf.stem
-    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
-        raise InputError("--name", None, f"a package name is letters, digits and '_', got "
-                         f"'{name}'")
+    name = check_package_name(name or root.get("name") or urdf.stem)
     _check_out_folder(out, name)
     converted, triangles_in, triangles_out = {}, 0, 0
     package_map = make_package_map(enclosing_package_xmls(urdf))
@@ -125,7 +126,9 @@ def import_summary(robot) -> str:
     always = matrix.always - matrix.default
     srdf = matrix.srdf - matrix.default - matrix.always
     pairs = "".join(f"\n  {a} - {b}" for a, b in matrix.pairs())
-    return (f"imported '{robot.name}' into {robot.urdf.parent}: {robot.meshes} meshes converted "
+    notes = "".join(f"{note}\n" for note in robot.notes)
+    return (notes + f"imported '{robot.name}' into {robot.urdf.parent}: {robot.meshes} meshes "
+            "converted "
             f"({robot.triangles_in:,} triangles in, {robot.triangles_out:,} out)\n"
             f"{len(matrix.pairs())} link pairs filtered ({len(matrix.default)} in contact at "
             f"the zero configuration, {len(always)} more in nearly every sampled pose, "
@@ -150,6 +153,14 @@ def scenario_lines(robot, package_xml_path) -> str:
             f"# joints and limits [rad or m]: {joints}\n"
             "named_poses:\n"
             f"  ready: {{{robot.name}: {{{ready}}}}}\n")
+
+
+def check_package_name(name) -> str:
+    """``name`` when it can name a package (letters, digits and '_')."""
+    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
+        raise InputError("--name", None, f"a package name is letters, digits and '_', got "
+                         f"'{name}'")
+    return name
 
 
 def _check_out_folder(out, name):
