@@ -8,6 +8,10 @@ metres with +z up: COLLADA's ``<unit meter>`` and ``<up_axis>`` are applied
 (trimesh only records them), and glTF, y-up by its specification, is turned
 z-up. A glTF is written y-up again, the way Drake reads it. Visuals can be
 decimated to a triangle budget (fast-simplification's quadric decimation).
+Material colours (COLLADA effects, glTF and OBJ materials) are kept per part:
+an OBJ gets an ``.mtl`` beside it, a glTF a material per part; Drake's
+RenderEngineVtk and Meshcat draw them when the model gives the visual no colour
+of its own (a URDF ``<visual>`` without ``<material>``).
 """
 
 import dataclasses
@@ -33,6 +37,14 @@ _X_UP_TO_Z_UP = np.array([[0.0, 0, -1], [0, 1, 0], [1, 0, 0]])  # -90 deg about 
 
 
 @dataclasses.dataclass
+class MeshPart:
+    """Triangles of one material: ``color`` (r, g, b, a) in [0, 1], or None."""
+
+    mesh: object  # trimesh.Trimesh
+    color: tuple | None
+
+
+@dataclasses.dataclass
 class ConvertedMesh:
     """What one conversion did: the file written and its triangle counts."""
 
@@ -48,6 +60,19 @@ def load_mesh(path):
     """
     import trimesh
 
+    parts = load_parts(path)
+    return parts[0].mesh if len(parts) == 1 else trimesh.util.concatenate(
+        [part.mesh for part in parts])
+
+
+def load_parts(path) -> list:
+    """A file's triangles as MeshParts in metres, +z up: one per material colour
+    (COLLADA, glTF and OBJ materials), those of no colour first.
+
+    Raises InputError naming the file when it cannot be read or holds no triangles.
+    """
+    import trimesh
+
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
@@ -55,22 +80,54 @@ def load_mesh(path):
                          f"{', '.join(MESH_SUFFIXES)})")
     try:
         if suffix == ".stl":
-            mesh = trimesh.load(io.BytesIO(_stl_bytes(path)), file_type="stl", force="mesh",
-                                process=False)
+            loaded = trimesh.load(io.BytesIO(_stl_bytes(path)), file_type="stl", process=False)
         else:
-            mesh = trimesh.load(str(path), force="mesh", process=False)
+            loaded = trimesh.load(str(path), process=False)
+        geometries = loaded.dump() if isinstance(loaded, trimesh.Scene) else [loaded]
     except InputError:
         raise
     except Exception as error:  # trimesh and pycollada raise many kinds
         raise InputError(path, None, f"cannot read the mesh: {first_line(error)}") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+    by_color = {}
+    for geometry in geometries:
+        if isinstance(geometry, trimesh.Trimesh) and len(geometry.faces):
+            by_color.setdefault(_material_color(geometry), []).append(
+                trimesh.Trimesh(geometry.vertices, geometry.faces, process=False))
+    if not by_color:
         raise InputError(path, None, "the mesh file holds no triangles")
+    frame = np.eye(3)
     if suffix == ".dae":
         scale, rotation = _collada_frame(path)
-        mesh.apply_transform(_homogeneous(scale * rotation))
+        frame = scale * rotation
     elif suffix in (".gltf", ".glb"):
-        mesh.apply_transform(_homogeneous(_Y_UP_TO_Z_UP))
-    return mesh
+        frame = _Y_UP_TO_Z_UP
+    parts = []
+    for color in sorted(by_color, key=lambda c: (c is not None, c or ())):
+        meshes = by_color[color]
+        mesh = meshes[0] if len(meshes) == 1 else trimesh.util.concatenate(meshes)
+        mesh.apply_transform(_homogeneous(frame))
+        parts.append(MeshPart(mesh, color))
+    return parts
+
+
+def _material_color(geometry):
+    """(r, g, b, a) in [0, 1] of a geometry's material or uniform colour, or None."""
+    visual = geometry.visual
+    if visual.kind == "texture" and visual.material is not None:
+        material = visual.material
+        factor = getattr(material, "baseColorFactor", None)
+        if factor is None and getattr(material, "diffuse", None) is not None:
+            factor = material.diffuse
+        image = getattr(material, "baseColorTexture", None) or getattr(material, "image", None)
+        if factor is None and image is not None:  # a texture: its mean colour
+            factor = np.asarray(image.convert("RGBA")).reshape(-1, 4).mean(axis=0)
+        if factor is not None:
+            return tuple(round(float(c) / 255, 4) for c in np.asarray(factor, float)[:4])
+    elif visual.kind in ("face", "vertex"):
+        colors = visual.face_colors if visual.kind == "face" else visual.vertex_colors
+        if len(np.unique(colors, axis=0)) == 1:
+            return tuple(round(float(c) / 255, 4) for c in colors[0])
+    return None
 
 
 def _stl_bytes(path):
@@ -94,20 +151,61 @@ def _stl_bytes(path):
 
 
 def save_mesh(mesh, path):
-    """Writes a z-up mesh as ``.obj`` (vertex normals, no material) or ``.gltf``
-    (one self-contained file, turned y-up as glTF requires), atomically: processes
-    sharing a cache never read half a mesh."""
+    """Writes a z-up mesh (a ``trimesh.Trimesh`` or a list of MeshParts) as ``.obj``
+    (vertex normals; an ``.mtl`` beside it for coloured parts) or ``.gltf`` (one
+    self-contained file with a material per colour, turned y-up as glTF requires),
+    atomically: processes sharing a cache never read half a mesh. Drake's
+    RenderEngineVtk and Meshcat both draw the colours of either."""
     path = Path(path)
+    parts = mesh if isinstance(mesh, list) else [MeshPart(mesh, None)]
     if path.suffix == ".gltf":
+        import trimesh
         from trimesh.exchange.gltf import export_gltf
-        y_up = mesh.copy()
-        y_up.apply_transform(_homogeneous(_Y_UP_TO_Z_UP.T))
-        write_atomic(path, export_gltf(y_up, embed_buffers=True)["model.gltf"])
+        from trimesh.visual.material import PBRMaterial
+
+        scene = trimesh.Scene()
+        for k, part in enumerate(parts):
+            y_up = part.mesh.copy()
+            y_up.apply_transform(_homogeneous(_Y_UP_TO_Z_UP.T))
+            if part.color is not None:
+                y_up.visual = trimesh.visual.TextureVisuals(material=PBRMaterial(
+                    name=f"material_{k}", baseColorFactor=part.color, metallicFactor=0.0,
+                    roughnessFactor=1.0))  # glTF defaults to metal, which VTK draws dark
+            scene.add_geometry(y_up, geom_name=f"part_{k}")
+        write_atomic(path, export_gltf(scene, embed_buffers=True)["model.gltf"])
     elif path.suffix == ".obj":
-        write_atomic(path, mesh.export(file_type="obj", include_normals=True,
-                                       include_texture=False))
+        if all(part.color is None for part in parts):
+            mesh = parts[0].mesh if len(parts) == 1 else _concatenated(parts)
+            write_atomic(path, mesh.export(file_type="obj", include_normals=True,
+                                           include_texture=False))
+            return
+        library = path.with_suffix(".mtl")
+        write_atomic(library, "".join(
+            f"newmtl material_{k}\nKd {r:g} {g:g} {b:g}\nd {a:g}\n"
+            for k, part in enumerate(parts) if part.color is not None
+            for r, g, b, a in [part.color]))
+        write_atomic(path, _obj_text(parts, library.name))
     else:
         raise ValueError(f"can only write .obj or .gltf, not '{path.suffix}'")
+
+
+def _obj_text(parts, library):
+    """OBJ text of MeshParts: vertices with normals, faces under their material."""
+    lines, faces, offset = [f"mtllib {library}"], [], 1
+    for k, part in enumerate(parts):
+        mesh = part.mesh
+        lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in mesh.vertices]
+        lines += [f"vn {x:.6g} {y:.6g} {z:.6g}" for x, y, z in mesh.vertex_normals]
+        if part.color is not None:
+            faces.append(f"usemtl material_{k}")
+        faces += [f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in mesh.faces + offset]
+        offset += len(mesh.vertices)
+    return "\n".join(lines + faces) + "\n"
+
+
+def _concatenated(parts):
+    import trimesh
+    return trimesh.util.concatenate([part.mesh for part in parts])
 
 
 def decimate(mesh, max_triangles):
@@ -172,14 +270,17 @@ def _clustered(points, faces, cell):
 
 
 def convert_mesh(source, target, max_triangles=None) -> ConvertedMesh:
-    """Converts the mesh file ``source`` into ``target`` (.obj or .gltf), decimated
-    to ``max_triangles`` when given."""
-    mesh = load_mesh(source)
-    triangles_in = len(mesh.faces)
+    """Converts the mesh file ``source`` into ``target`` (.obj or .gltf), keeping
+    its material colours, decimated to ``max_triangles`` when given (shared among
+    the parts by their triangle counts, at least 4 each)."""
+    parts = load_parts(source)
+    triangles_in = sum(len(part.mesh.faces) for part in parts)
     if max_triangles is not None:
-        mesh = decimate(mesh, max_triangles)
-    save_mesh(mesh, target)
-    return ConvertedMesh(Path(target), triangles_in, len(mesh.faces))
+        parts = [MeshPart(decimate(part.mesh, max(4, max_triangles * len(part.mesh.faces)
+                                                  // triangles_in)), part.color)
+                 for part in parts]
+    save_mesh(parts, target)
+    return ConvertedMesh(Path(target), triangles_in, sum(len(p.mesh.faces) for p in parts))
 
 
 def _collada_frame(path):

@@ -27,7 +27,7 @@ from drake_occl.yaml_files import first_line
 # Where converted models are kept; by default $XDG_CACHE_HOME/drake-occl or ~/.cache/drake-occl.
 CACHE_ENV = "DRAKE_OCCL_CACHE"
 # Part of every cache key: bump it when conversions change.
-CONVERTER_VERSION = "1"
+CONVERTER_VERSION = "2"
 DRAKE_NAMESPACE = "http://drake.mit.edu"
 
 ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
