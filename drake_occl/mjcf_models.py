@@ -53,7 +53,7 @@ class DrakeReadyMjcf:
 
     root_body: str
     notes: list  # one line per change
-    meshes: int  # mesh files written (converted or copied)
+    meshes: int  # mesh files converted
     triangles_in: int  # of the meshes converted
     triangles_out: int
 
@@ -116,8 +116,8 @@ def make_drake_ready(model, folder, max_triangles=None, copy_assets=True) -> Dra
             written[path] = target
         element.set("file", written[path])
     notes += [f"{count} mesh(es) {reason}" for reason, count in converted.items()]
-    meshes = sum(1 for element, _ in model.assets if element.tag == "mesh")
-    return DrakeReadyMjcf(root_body, notes, meshes, triangles_in, triangles_out)
+    return DrakeReadyMjcf(root_body, notes, sum(converted.values()), triangles_in,
+                          triangles_out)
 
 
 def add_collision_exclusions(root, pairs):
@@ -206,7 +206,7 @@ def _asset_files(root, path):
     for tag, folder_attribute in _ASSET_FOLDERS.items():
         folder = Path(path).parent / folders.get(folder_attribute, folders.get("assetdir", ""))
         for element in root.iter(tag):
-            if element.get("file") is None or element.tag != tag:
+            if element.get("file") is None:
                 continue
             file = folder / element.get("file")
             if not file.is_file():
