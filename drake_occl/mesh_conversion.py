@@ -58,9 +58,13 @@ def load_mesh(path):
 
     Raises InputError naming the file when it cannot be read or holds no triangles.
     """
+    return merged_mesh(load_parts(path))
+
+
+def merged_mesh(parts):
+    """MeshParts as one ``trimesh.Trimesh``."""
     import trimesh
 
-    parts = load_parts(path)
     return parts[0].mesh if len(parts) == 1 else trimesh.util.concatenate(
         [part.mesh for part in parts])
 
@@ -175,8 +179,7 @@ def save_mesh(mesh, path):
         write_atomic(path, export_gltf(scene, embed_buffers=True)["model.gltf"])
     elif path.suffix == ".obj":
         if all(part.color is None for part in parts):
-            mesh = parts[0].mesh if len(parts) == 1 else _concatenated(parts)
-            write_atomic(path, mesh.export(file_type="obj", include_normals=True,
+            write_atomic(path, merged_mesh(parts).export(file_type="obj", include_normals=True,
                                            include_texture=False))
             return
         library = path.with_suffix(".mtl")
@@ -201,11 +204,6 @@ def _obj_text(parts, library):
         faces += [f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in mesh.faces + offset]
         offset += len(mesh.vertices)
     return "\n".join(lines + faces) + "\n"
-
-
-def _concatenated(parts):
-    import trimesh
-    return trimesh.util.concatenate([part.mesh for part in parts])
 
 
 def decimate(mesh, max_triangles):
@@ -269,11 +267,13 @@ def _clustered(points, faces, cell):
     return centres, merged[np.sort(first)]
 
 
-def convert_mesh(source, target, max_triangles=None) -> ConvertedMesh:
+def convert_mesh(source, target, max_triangles=None, colors=True) -> ConvertedMesh:
     """Converts the mesh file ``source`` into ``target`` (.obj or .gltf), keeping
-    its material colours, decimated to ``max_triangles`` when given (shared among
-    the parts by their triangle counts, at least 4 each)."""
+    its material colours unless ``colors`` is false, decimated to ``max_triangles``
+    when given (shared among the parts by their triangle counts, at least 4 each)."""
     parts = load_parts(source)
+    if not colors:
+        parts = [MeshPart(merged_mesh(parts), None)]
     triangles_in = sum(len(part.mesh.faces) for part in parts)
     if max_triangles is not None:
         parts = [MeshPart(decimate(part.mesh, max(4, max_triangles * len(part.mesh.faces)

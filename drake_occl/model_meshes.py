@@ -42,6 +42,13 @@ class MeshReference:
     uri: str
     path: Path
     role: str  # "visual" or "collision"
+    has_color: bool = False  # the element gives a <material> of its own, which then wins
+
+    @property
+    def keeps_mesh_colors(self):
+        """Whether the converted mesh keeps its file's colours: Drake draws a mesh's
+        own materials over the model's, so they are dropped where the model gives one."""
+        return not self.has_color
 
     def set_uri(self, uri):
         if self.attribute is None:
@@ -87,7 +94,8 @@ def mesh_references(root, model_path, package_map) -> list[MeshReference]:
                 else:
                     raise InputError(model_path, None, "a <mesh> without a file name")
                 path = _resolve_mesh_uri(uri, model_path, package_map)
-                references.append(MeshReference(node, attribute, uri, path, role))
+                references.append(MeshReference(node, attribute, uri, path, role,
+                                                element.find("material") is not None))
     return references
 
 
@@ -128,7 +136,8 @@ def drake_ready_model(url, local_path, package_xmls=()) -> str:
                 name = converted.get(reference.path)
                 if name is None:
                     name = f"meshes/{len(converted):03d}_{reference.path.stem}.obj"
-                    convert_mesh(reference.path, folder / name)
+                    convert_mesh(reference.path, folder / name,
+                                 colors=reference.keeps_mesh_colors)
                     converted[reference.path] = name
                 reference.set_uri("file://" + str(folder / name))
             else:

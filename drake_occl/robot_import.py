@@ -92,7 +92,8 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
         if key not in converted:
             target = _mesh_target(reference, mesh_format, set(converted.values()))
             result = convert_mesh(reference.path, out / target,
-                                  max_triangles if reference.role == "visual" else None)
+                                  max_triangles if reference.role == "visual" else None,
+                                  colors=reference.keeps_mesh_colors)
             triangles_in += result.triangles_in
             triangles_out += result.triangles_out
             converted[key] = target

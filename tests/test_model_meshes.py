@@ -167,3 +167,26 @@ def test_an_intruder_given_as_stl_is_converted(tmp_path):
     model = load_plan(tmp_path / "plan.yaml").intruders[0].model
     assert model.startswith("file://") and model.endswith("/worker.obj")
     assert trimesh.load(model[len("file://"):]).bounds[1][2] == pytest.approx(1.75)
+
+
+def test_mesh_colours_are_kept_unless_the_urdf_gives_its_own(tmp_path):
+    # Drake draws a mesh's own materials over the model's <material> (and warns), so
+    # a visual with a <material> gets an uncoloured mesh; one without keeps the file's.
+    from drake_occl.model_meshes import drake_ready_model
+    from tests.test_mesh_conversion import collada_of_boxes
+
+    for name, rgb in (("red", (0.8, 0.1, 0.1)), ("blue", (0.1, 0.2, 0.9))):
+        (tmp_path / f"{name}.dae").write_text(collada_of_boxes(
+            [(name, [0.2, 0.2, 0.2], [0, 0, 0], rgb), ("grey", [0.1] * 3, [0, 0, 0.2],
+                                                      (0.5, 0.5, 0.5))]))
+    (tmp_path / "two.urdf").write_text("""<robot name="two">
+  <link name="a"><visual><geometry><mesh filename="red.dae"/></geometry></visual></link>
+  <link name="b"><visual><geometry><mesh filename="blue.dae"/></geometry>
+    <material name="green"><color rgba="0 1 0 1"/></material></visual></link>
+  <joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint>
+</robot>""")
+    url = drake_ready_model("file://two.urdf", tmp_path / "two.urdf")
+    meshes = Path(url.removeprefix("file://")).parent / "meshes"
+    assert sorted(p.name for p in meshes.iterdir()) == ["000_red.mtl", "000_red.obj",
+                                                        "001_blue.obj"]
+    assert "Kd 0.8 0.102 0.102" in (meshes / "000_red.mtl").read_text()  # 8-bit colours

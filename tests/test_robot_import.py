@@ -53,8 +53,7 @@ def test_the_example_arm_becomes_a_package_with_its_filters(tmp_path, vendor_pac
     assert "child: my_arm::base_link" in captured.out and "joint_1 [-3.14, 3.14] continuous" \
         in captured.out
     assert (out / "package.xml").is_file() and (out / "my_arm.urdf").is_file()
-    # OBJ meshes, the three COLLADA visuals' materials in an .mtl beside each.
-    assert sorted(p.suffix for p in (out / "meshes").rglob("*.*")) == [".mtl"] * 3 + [".obj"] * 10
+    assert sorted(p.suffix for p in (out / "meshes").rglob("*.*")) == [".obj"] * 10
     # The base's L-shaped collision mesh: its hull meets the upper arm at zero, as
     # Drake's own distance query confirms on the unfiltered model; the import filters it.
     converted = tmp_path / "unfiltered_pkg"
