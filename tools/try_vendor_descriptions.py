@@ -33,7 +33,10 @@ from pathlib import Path
 
 ROBOSUITE = "robosuite/models/assets/robots"
 EXAMPLE_ROBOT_DATA = "cmeel.prefix/share/example-robot-data"
+ERD_ROBOTS = f"{EXAMPLE_ROBOT_DATA}/robots"
 RTB_XACRO = "rtbdata/xacro"
+# Its URDFs name package://example-robot-data/..., its package.xml another name.
+ERD_PACKAGE = {"example-robot-data": EXAMPLE_ROBOT_DATA}
 
 
 @dataclasses.dataclass
@@ -56,15 +59,15 @@ DESCRIPTIONS = [
     Description("xArm 7 (UFactory)", "robosuite", f"{ROBOSUITE}/xarm7/robot.xml", "mjcf"),
     Description("Sawyer (Rethink)", "robosuite", f"{ROBOSUITE}/sawyer/robot.xml", "mjcf"),
     Description("UR5 (Universal Robots)", "example-robot-data",
-                f"{EXAMPLE_ROBOT_DATA}/robots/ur_description/urdf/ur5_robot.urdf", "urdf"),
+                f"{ERD_ROBOTS}/ur_description/urdf/ur5_robot.urdf", "urdf", ERD_PACKAGE),
     Description("Panda (Franka Emika)", "example-robot-data",
-                f"{EXAMPLE_ROBOT_DATA}/robots/panda_description/urdf/panda.urdf", "urdf"),
+                f"{ERD_ROBOTS}/panda_description/urdf/panda.urdf", "urdf", ERD_PACKAGE),
     Description("xArm 7 (UFactory)", "example-robot-data",
-                f"{EXAMPLE_ROBOT_DATA}/robots/xarm_description/urdf/xarm7.urdf", "urdf"),
+                f"{ERD_ROBOTS}/xarm_description/urdf/xarm7.urdf", "urdf", ERD_PACKAGE),
     Description("Z1 (Unitree)", "example-robot-data",
-                f"{EXAMPLE_ROBOT_DATA}/robots/z1_description/urdf/z1.urdf", "urdf"),
+                f"{ERD_ROBOTS}/z1_description/urdf/z1.urdf", "urdf", ERD_PACKAGE),
     Description("SO-101 (TheRobotStudio)", "example-robot-data",
-                f"{EXAMPLE_ROBOT_DATA}/robots/so_arm_description/urdf/so101.urdf", "urdf"),
+                f"{ERD_ROBOTS}/so_arm_description/urdf/so101.urdf", "urdf", ERD_PACKAGE),
     Description("IRB 140 (ABB)", "rtb-data",
                 f"{RTB_XACRO}/abb_irb140_description/urdf/irb140.xacro", "xacro",
                 {"abb_irb140": f"{RTB_XACRO}/abb_irb140_description",
@@ -256,8 +259,12 @@ def import_notes(stderr):
 
 
 def last_line(text):
+    """The last line of a command's messages, less the command name and folders."""
     lines = [line for line in text.strip().splitlines() if not line.startswith("WARNING:")]
-    return lines[-1][:200] if lines else "(no message)"
+    if not lines:
+        return "(no message)"
+    line = re.sub(r"^drake-occl [a-z-]+: ", "", lines[-1])
+    return re.sub(r"(?<![\w:/])/[^\s:']*/", "", line)[:240]
 
 
 def markdown_table(rows):
