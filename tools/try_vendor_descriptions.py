@@ -186,7 +186,8 @@ def try_description(description, vendor, xacro, folder) -> Outcome:
                        "--name", "robot", *package_options])
     outcome.notes = import_notes(step.stderr)
     if step.returncode != 0:
-        outcome.imported = outcome.direct = f"import-robot: {last_line(step.stderr)}"
+        outcome.imported = f"import-robot: {last_line(step.stderr)}"
+        outcome.direct = "not run (the cell needs the root body the import names)"
         outcome.seconds = time.monotonic() - start
         return outcome
     root_body = re.search(r"child: robot::(\S+?),", step.stdout).group(1)
