@@ -31,6 +31,8 @@ PLACEHOLDER_INERTIA = 1e-9
 # Asset elements naming a file, and the <compiler> folder each is relative to.
 _ASSET_FOLDERS = {"mesh": "meshdir", "skin": "meshdir", "texture": "texturedir",
                   "hfield": "texturedir"}
+# Where a package keeps the files of each asset element.
+_FOLDERS = {"mesh": "meshes", "skin": "skins", "texture": "textures", "hfield": "hfields"}
 
 
 @dataclasses.dataclass
@@ -109,7 +111,7 @@ def make_drake_ready(model, folder, max_triangles=None, copy_assets=True) -> Dra
                 triangles_out += result.triangles_out
                 converted[reason] = converted.get(reason, 0) + 1
             elif copy_assets:
-                target = f"{element.tag}/{len(written):03d}/{path.name}"
+                target = f"{_FOLDERS[element.tag]}/{len(written):03d}/{path.name}"
                 _copy_with_materials(path, folder / target)
             else:
                 target = str(path)
