@@ -7,6 +7,7 @@ mass="0">`` aborts the whole process naming nothing, and a body without a joint
 under ``<worldbody>`` is welded to the world, so that the scenario's own
 ``add_weld`` conflicts. :func:`make_drake_ready` turns a model read by
 :func:`read_mjcf` into one self-contained file whose meshes are OBJ with normals,
+drawn in the model's colours (not their ``.mtl``'s, as MuJoCo draws them),
 whose masses are positive and whose top body is free (a ``<freejoint/>``: Drake
 leaves such a body floating until the scenario welds it where it likes), and
 says what it changed, one line per change. ``import-robot`` writes such a file
@@ -19,6 +20,7 @@ import shutil
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
+from drake_occl.atomic_files import write_atomic
 from drake_occl.errors import InputError
 from drake_occl.mesh_conversion import MESH_SUFFIXES, convert_mesh
 from drake_occl.model_meshes import parse_model, write_model
@@ -31,6 +33,9 @@ PLACEHOLDER_INERTIA = 1e-9
 # Asset elements naming a file, and the <compiler> folder each is relative to.
 _ASSET_FOLDERS = {"mesh": "meshdir", "skin": "meshdir", "texture": "texturedir",
                   "hfield": "texturedir"}
+# MuJoCo draws a mesh in its geom's colour, Drake in its OBJ's .mtl colours (warning of
+# the geom's): the .mtl is dropped, and Drake draws what MuJoCo does.
+_MATERIALS_DROPPED = "OBJ's .mtl materials dropped (MuJoCo draws the model's colours)"
 # Where a package keeps the files of each asset element.
 _FOLDERS = {"mesh": "meshes", "skin": "skins", "texture": "textures", "hfield": "hfields"}
 
@@ -55,7 +60,7 @@ class DrakeReadyMjcf:
 
     root_body: str
     notes: list  # one line per change
-    meshes: int  # mesh files converted
+    meshes: int  # mesh files converted or rewritten
     triangles_in: int  # of the meshes converted
     triangles_out: int
 
@@ -84,8 +89,9 @@ def make_drake_ready(model, folder, max_triangles=None, copy_assets=True) -> Dra
 
     Every mesh other than an OBJ with normals is converted to one (decimated to
     ``max_triangles`` when given: in MJCF a mesh may serve both roles, so every
-    mesh counts); other files are copied into ``folder`` when ``copy_assets`` (a
-    package), else named by absolute path (a cache entry beside the original).
+    mesh counts), without colours: MuJoCo draws the model's; an OBJ's ``mtllib``
+    is dropped for the same reason. Other files are copied into ``folder`` when
+    ``copy_assets`` (a package), else named by absolute path (a cache entry).
     """
     folder = Path(folder)
     root = model.tree.getroot()
@@ -106,13 +112,17 @@ def make_drake_ready(model, folder, max_triangles=None, copy_assets=True) -> Dra
             reason = _conversion_reason(element, path, max_triangles)
             target = f"meshes/{len(written):03d}/{path.stem}.obj"
             if reason:
-                result = convert_mesh(path, folder / target, max_triangles)
+                converted[reason] = converted.get(reason, 0) + 1
+            if reason == _MATERIALS_DROPPED:
+                _write_without_materials(path, folder / target)
+            elif reason:
+                result = convert_mesh(path, folder / target, max_triangles, colors=False)
                 triangles_in += result.triangles_in
                 triangles_out += result.triangles_out
-                converted[reason] = converted.get(reason, 0) + 1
             elif copy_assets:
                 target = f"{_FOLDERS[element.tag]}/{len(written):03d}/{path.name}"
-                _copy_with_materials(path, folder / target)
+                (folder / target).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(path, folder / target)
             else:
                 target = str(path)
             written[path] = target
@@ -139,7 +149,6 @@ def import_mjcf(path, out, name=None, max_triangles=None, srdf=None, mesh_format
     """
     # Imported here: robot_import, which dispatches MJCF input to this function, imports us.
     from drake_occl import robot_import
-    from drake_occl.atomic_files import write_atomic
     from drake_occl.self_collision import SAMPLES, collision_matrix, srdf_disabled_pairs
 
     if mesh_format != "obj":
@@ -228,29 +237,22 @@ def _conversion_reason(element, path, max_triangles):
                          f"{', '.join(MESH_SUFFIXES)})")
     if suffix != ".obj":
         return f"{suffix[1:].upper()} converted to OBJ (Drake's MuJoCo parser takes OBJ only)"
-    if not _obj_has_normals(path):
+    with open(path, "rb") as file:
+        starts = {line.split(None, 1)[0] for line in file if line.strip()}
+    if b"vn" not in starts:
         return "OBJ without normals given normals (Drake's renderer needs them)"
     if max_triangles is not None:
         return f"OBJ decimated to at most {max_triangles} triangles"
+    if b"mtllib" in starts:
+        return _MATERIALS_DROPPED
     return ""
 
 
-def _obj_has_normals(path):
+def _write_without_materials(path, target):
+    """Writes the OBJ ``path`` without its material lines (mtllib, usemtl)."""
     with open(path, "rb") as file:
-        return any(line.startswith(b"vn ") for line in file)
-
-
-def _copy_with_materials(path, target):
-    """Copies a file, and for an OBJ the material libraries it names, beside it."""
-    target.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(path, target)
-    if path.suffix.lower() == ".obj":
-        with open(path, "rb") as file:
-            libraries = [line.split(None, 1)[1].strip().decode(errors="replace")
-                         for line in file if line.startswith(b"mtllib ")]
-        for library in libraries:
-            if (path.parent / library).is_file() and "/" not in library:
-                shutil.copyfile(path.parent / library, target.parent / library)
+        lines = [line for line in file if not line.startswith((b"mtllib", b"usemtl"))]
+    write_atomic(target, b"".join(lines))
 
 
 def _free_top_body(root, path, notes):

@@ -188,3 +188,21 @@ def test_a_missing_mesh_names_the_asset(tmp_path):
     (tmp_path / "assets" / "base.stl").unlink()
     with pytest.raises(InputError, match=r"<mesh file='base.stl'>: no such file .*assets/base"):
         read_mjcf(arm)
+
+
+def test_an_obj_s_own_materials_yield_to_the_model_s_colours(tmp_path):
+    # MuJoCo ignores an OBJ's .mtl; Drake would draw it over the geom's rgba.
+    box = trimesh.creation.box([0.1, 0.1, 0.1])
+    text = box.export(file_type="obj", include_normals=True)
+    (tmp_path / "flange.obj").write_text("mtllib flange.mtl\nusemtl steel\n" + text)
+    (tmp_path / "flange.mtl").write_text("newmtl steel\nKd 0.2 0.2 0.2\n")
+    (tmp_path / "tool.xml").write_text(
+        '<mujoco model="tool"><asset><mesh file="flange.obj"/></asset><worldbody>'
+        '<body name="flange"><geom type="mesh" mesh="flange" rgba="0 0 1 1"/></body>'
+        '</worldbody></mujoco>')
+    model = read_mjcf(tmp_path / "tool.xml")
+    ready = make_drake_ready(model, tmp_path / "cache", copy_assets=False)
+    assert "1 mesh(es) OBJ's .mtl materials dropped" in "; ".join(ready.notes)
+    written = tmp_path / "cache" / model.tree.getroot().find("asset/mesh").get("file")
+    assert "mtllib" not in written.read_text() and "vn " in written.read_text()
+    assert model.tree.getroot().find("asset/mesh").get("name") == "flange"
