@@ -65,8 +65,11 @@ def merged_mesh(parts):
     """MeshParts as one ``trimesh.Trimesh``."""
     import trimesh
 
-    return parts[0].mesh if len(parts) == 1 else trimesh.util.concatenate(
-        [part.mesh for part in parts])
+    if len(parts) == 1:
+        return parts[0].mesh
+    mesh = trimesh.util.concatenate([part.mesh for part in parts])
+    mesh.metadata["name"] = parts[0].mesh.metadata["name"]
+    return mesh
 
 
 def load_parts(path) -> list:
@@ -96,7 +99,8 @@ def load_parts(path) -> list:
     for geometry in geometries:
         if isinstance(geometry, trimesh.Trimesh) and len(geometry.faces):
             by_color.setdefault(_material_color(geometry), []).append(
-                trimesh.Trimesh(geometry.vertices, geometry.faces, process=False))
+                trimesh.Trimesh(geometry.vertices, geometry.faces, process=False, metadata={
+                    "name": geometry.metadata.get("name", path.name)}))  # the OBJ's "o" name
     if not by_color:
         raise InputError(path, None, "the mesh file holds no triangles")
     frame = np.eye(3)
@@ -107,8 +111,7 @@ def load_parts(path) -> list:
         frame = _Y_UP_TO_Z_UP
     parts = []
     for color in sorted(by_color, key=lambda c: (c is not None, c or ())):
-        meshes = by_color[color]
-        mesh = meshes[0] if len(meshes) == 1 else trimesh.util.concatenate(meshes)
+        mesh = merged_mesh([MeshPart(mesh, color) for mesh in by_color[color]])
         mesh.apply_transform(_homogeneous(frame))
         parts.append(MeshPart(mesh, color))
     return parts
