@@ -184,12 +184,12 @@ def try_description(description, vendor, xacro, folder) -> Outcome:
     package_options = [option for p in packages for option in ("--package", p)]
     step = drake_occl(["import-robot", str(source), "--out", str(folder / "package"),
                        "--name", "robot", *package_options])
-    outcome.notes = import_notes(step.stderr)
     if step.returncode != 0:
         outcome.imported = f"import-robot: {last_line(step.stderr)}"
         outcome.direct = "not run (the cell needs the root body the import names)"
         outcome.seconds = time.monotonic() - start
         return outcome
+    outcome.notes = import_notes(step.stderr)
     root_body = re.search(r"child: robot::(\S+?),", step.stdout).group(1)
     (folder / "layout.yaml").write_text(LAYOUT)
     cells = {
