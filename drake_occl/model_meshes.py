@@ -7,7 +7,8 @@ writes a copy of the model file whose mesh references point at the converted
 files, into a cache keyed by the content of the model and of every mesh: the
 work is done once, and each process says once that it did it. A mesh file given
 directly as a model (a fixture from CAD) becomes an OBJ, which Drake's parser
-takes as a one-body model named after the file. STL, PLY and OBJ carry no unit:
+takes as a one-body model named after the file; an MJCF file gets a cached copy
+made Drake-ready by drake_occl.mjcf_models. STL, PLY and OBJ carry no unit:
 such a mesh is scaled by the unit the scenario states (``mesh_units``), or, where
 it states none, read as millimetres when it would be larger than a cell in
 metres, and the tool says so (docs/design.md, section 5.1). A URDF's copy is also
@@ -61,6 +62,13 @@ class MeshReference:
     uri: str
     path: Path
     role: str  # "visual" or "collision"
+    has_color: bool = False  # the element gives a <material> of its own, which then wins
+
+    @property
+    def keeps_mesh_colors(self):
+        """Whether the converted mesh keeps its file's colours: Drake draws a mesh's
+        own materials over the model's, so they are dropped where the model gives one."""
+        return not self.has_color
 
     def set_uri(self, uri):
         if self.attribute is None:
@@ -113,7 +121,8 @@ def mesh_references(root, model_path, package_map, scenario_folder=None) -> list
                 else:
                     raise InputError(model_path, None, "a <mesh> without a file name")
                 path = _resolve_mesh_uri(uri, model_path, package_map, scenario_folder)
-                references.append(MeshReference(node, attribute, uri, path, role))
+                references.append(MeshReference(node, attribute, uri, path, role,
+                                                element.find("material") is not None))
     return references
 
 
@@ -132,6 +141,8 @@ def drake_ready_model(url, local_path, package_xmls=(), *, package_paths=None,
     suffix = local_path.suffix.lower()
     if suffix in MESH_SUFFIXES:
         return _drake_ready_mesh_model(url, local_path, mesh_unit, mesh_name or local_path.name)
+    if suffix == ".xml":
+        return "file://" + str(_drake_ready_mjcf(local_path))
     check_not_xacro(local_path)  # a .urdf.xacro: say to run xacro
     if suffix not in (".urdf", ".sdf"):
         return url
@@ -151,7 +162,8 @@ def drake_ready_model(url, local_path, package_xmls=(), *, package_paths=None,
                 name = converted.get(reference.path)
                 if name is None:
                     name = f"meshes/{len(converted):03d}_{reference.path.stem}.obj"
-                    convert_mesh(reference.path, folder / name)
+                    convert_mesh(reference.path, folder / name,
+                                 colors=reference.keeps_mesh_colors)
                     converted[reference.path] = name
                 reference.set_uri("file://" + str(folder / name))
             else:
@@ -211,6 +223,22 @@ def _guessed_scale(path, name, extents) -> float:
           f"as millimetres (state its unit in the scenario: 'mesh_units: {{{name}: mm}}', "
           f"or m, cm, in)", file=sys.stderr)
     return MESH_UNITS["mm"]
+
+
+def _drake_ready_mjcf(path):
+    """The cached Drake-ready copy of an MJCF file (drake_occl.mjcf_models)."""
+    from drake_occl.mjcf_models import make_drake_ready, read_mjcf  # it builds on this module
+
+    model = read_mjcf(path)
+    target = cache_dir() / _content_key([*model.sources, *(p for _, p in model.assets)]) \
+        / path.name
+    if not target.is_file():
+        notes = make_drake_ready(model, target.parent, copy_assets=False).notes
+        write_model(model.tree, target)
+        for note in notes:
+            print(f"drake-occl: {path}: {note} (once: the cache is keyed by content)",
+                  file=sys.stderr)
+    return target
 
 
 def write_model(tree, path):

@@ -1,4 +1,4 @@
-"""``drake-occl import-robot``: a vendor's URDF into a Drake-ready package.
+"""``drake-occl import-robot``: a vendor's URDF (or MJCF) into a Drake-ready package.
 
 The URDF is first made acceptable to Drake (drake_occl.urdf_normalization: a
 ``world`` link dropped, collision-only links drawn, Drake-strict defects
@@ -33,6 +33,12 @@ from drake_occl.atomic_files import write_atomic
 from drake_occl.cell_diagram import check_visible_geometry
 from drake_occl.errors import InputError
 from drake_occl.mesh_conversion import convert_mesh, load_mesh
+from drake_occl.mjcf_models import (
+    add_collision_exclusions,
+    is_mjcf,
+    make_drake_ready,
+    read_mjcf,
+)
 from drake_occl.model_meshes import DRAKE_NAMESPACE, mesh_references, parse_model, write_model
 from drake_occl.model_packages import (
     add_model_packages,
@@ -79,7 +85,7 @@ class ImportedRobot:
     reach: float  # largest horizontal distance of the geometry from the base axis [m]
     joints: list  # (name, lower, upper, continuous): limits [rad or m], [-pi, pi] if continuous
     ready: list  # (joint name, position [rad or m]) of a collision-free pose inside the limits
-    notes: list = dataclasses.field(default_factory=list)  # what normalize_urdf changed
+    notes: list = dataclasses.field(default_factory=list)  # one line per change to the model
 
 
 def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_format="obj",
@@ -91,6 +97,8 @@ def import_robot(urdf, out, name=None, max_triangles=None, srdf=None, mesh_forma
     ``samples``: the configurations sampled for the self-collision filters.
     """
     urdf, out = Path(urdf), Path(out)
+    if is_mjcf(urdf):  # MuJoCo XML
+        return _import_mjcf(urdf, out, name, max_triangles, srdf, mesh_format, samples)
     check_not_xacro(urdf)
     tree = parse_model(urdf)
     root = tree.getroot()
@@ -119,7 +127,8 @@ def _write_package(urdf, tree, out, name, max_triangles, srdf, mesh_format, samp
         if key not in converted:
             target = _mesh_target(reference, mesh_format, set(converted.values()))
             result = convert_mesh(reference.path, out / target,
-                                  max_triangles if reference.role == "visual" else None)
+                                  max_triangles if reference.role == "visual" else None,
+                                  colors=reference.keeps_mesh_colors)
             triangles_in += result.triangles_in
             triangles_out += result.triangles_out
             converted[key] = target
@@ -130,25 +139,60 @@ def _write_package(urdf, tree, out, name, max_triangles, srdf, mesh_format, samp
     urdf_out = out / f"{name}.urdf"
     write_model(tree, urdf_out)
 
-    base = root_link(root)
-    plant, context, instance, _owners = _load(urdf_out, package_xml, base, urdf)
+    return _finish_package(urdf, tree, urdf_out, package_xml, root_link(root), name, srdf,
+                           samples, _add_filter_groups, len(converted), triangles_in,
+                           triangles_out)
+
+
+def _import_mjcf(path, out, name, max_triangles, srdf, mesh_format, samples):
+    """import_robot for an MJCF file: the package ``out`` with ``NAME.xml``, its
+    meshes (drake_occl.mjcf_models) and the self-collision filters as MuJoCo's
+    ``<contact><exclude>``."""
+    if mesh_format != "obj":
+        raise InputError("--mesh-format", None, "an MJCF model takes OBJ meshes only (Drake's "
+                         "MuJoCo parser): leave --mesh-format out")
+    model = read_mjcf(path)
+    root = model.tree.getroot()
+    name = _package_name(path, root, name, attribute="model")
+    _check_out_folder(out, name)
+    with _staging_folder(out) as staging:
+        ready = make_drake_ready(model, staging, max_triangles)
+        package_xml = staging / "package.xml"
+        write_atomic(package_xml, PACKAGE_XML.format(name=name, robot=root.get("model", name),
+                                                     source=path.name))
+        model_out = staging / f"{name}.xml"
+        write_model(model.tree, model_out)
+        robot = _finish_package(path, model.tree, model_out, package_xml, ready.root_body, name,
+                                srdf, samples, add_collision_exclusions, ready.meshes,
+                                ready.triangles_in, ready.triangles_out)
+    robot.notes = ready.notes + robot.notes
+    robot.urdf, robot.package_xml = out / robot.urdf.name, out / robot.package_xml.name
+    return robot
+
+
+def _finish_package(source, tree, model_out, package_xml, base, name, srdf, samples,
+                    add_filters, meshes, triangles_in, triangles_out):
+    """The steps every import ends with, on the model written at ``model_out``: the
+    self-collision filters (added to ``tree`` by ``add_filters(root, pairs)`` and
+    written again), a ready pose and the dimensions; returns the ImportedRobot."""
+    plant, context, instance, _owners = _load(model_out, package_xml, base, source)
     links = {plant.get_body(b).name() for b in plant.GetBodyIndices(instance)}
     srdf_pairs = srdf_disabled_pairs(srdf, links) if srdf is not None else []
     matrix, positions = collision_matrix(plant, context, instance, srdf_pairs, samples,
-                                         source=str(urdf))
-    _add_filter_groups(root, matrix.pairs())
+                                         source=str(source))
+    add_filters(tree.getroot(), matrix.pairs())
     ElementTree.indent(tree, space="  ")
-    write_model(tree, urdf_out)
-    ready, contacts = ready_pose(plant, context, instance, positions, matrix.pairs(), str(urdf))
+    write_model(tree, model_out)
+    ready, contacts = ready_pose(plant, context, instance, positions, matrix.pairs(),
+                                 str(source))
     notes = [f"no sampled pose is free of self-collision: the printed ready pose has "
              f"{'; '.join(f'{a} touching {b}' for a, b in sorted(contacts))}"] if contacts else []
     height, reach = _height_and_reach(plant, context, plant.GetBodyByName(base, instance),
                                       positions)
     return ImportedRobot(
-        name=name, urdf=urdf_out, package_xml=package_xml, root_link=base,
-        meshes=len(converted), triangles_in=triangles_in, triangles_out=triangles_out,
-        matrix=matrix, height=height, reach=reach, joints=_joint_table(plant, instance, urdf),
-        ready=ready, notes=notes)
+        name=name, urdf=model_out, package_xml=package_xml, root_link=base, meshes=meshes,
+        triangles_in=triangles_in, triangles_out=triangles_out, matrix=matrix, height=height,
+        reach=reach, joints=_joint_table(plant, instance, source), ready=ready, notes=notes)
 
 
 def import_summary(robot) -> str:
@@ -205,19 +249,20 @@ def _plain_text(text):
     return text if text.isprintable() else json.dumps(text)
 
 
-def _package_name(urdf, root, name):
-    """The package name: ``--name``, else the robot's name in the file; checked."""
+def _package_name(model, root, name, attribute="name"):
+    """The package name: ``--name``, else the robot's name in the file (the root's
+    ``attribute``: a URDF's name, an MJCF's model); checked."""
     pattern = r"[A-Za-z][A-Za-z0-9_]*"
     if name is not None:
         if not re.fullmatch(pattern, name):
             raise InputError("--name", None, f"a package name is letters, digits and '_' "
                              f"(starting with a letter), got '{name}'")
         return name
-    name = root.get("name") or urdf.stem
+    name = root.get(attribute) or model.stem
     if not re.fullmatch(pattern, name):
-        raise InputError(urdf, "<robot name>", f"'{name}' is not a valid package name "
-                         "(letters, digits and '_', starting with a letter): choose one "
-                         "with --name")
+        raise InputError(model, f"<{root.tag} {attribute}>", f"'{name}' is not a valid "
+                         "package name (letters, digits and '_', starting with a letter): "
+                         "choose one with --name")
     return name
 
 
