@@ -610,6 +610,7 @@ def run_minimum_cameras(settings, target_pct, max_cameras, progress=print):
                                   settings.workers, settings.dask, int(settings.library_mb * 2**20))
     counts, found = [], None
     try:
+        _check_reachable(session, scenario, settings, target_pct, progress)
         for cameras in range(1, max_cameras + 1):
             folder = out / f"cameras_{cameras}"
             resume = settings.resume and (folder / CHECKPOINT_FILE).exists()
@@ -639,6 +640,29 @@ def run_minimum_cameras(settings, target_pct, max_cameras, progress=print):
     files["pareto.json"] = json.dumps(summary, indent=1)
     summary_folder.publish(files)
     return summary
+
+
+def _check_reachable(session, scenario, settings, target_pct, progress):
+    """Refuses a target below what every candidate camera of the run together
+    reaches (space inside solids, or hidden from the whole placement area, is never
+    covered), before the first count: its library is rendered once, for all counts."""
+    config = _resolved_config(dataclasses.replace(settings, cameras=1), scenario)
+    problem = CameraPlacementProblem(session.evaluator, 1,
+                                     [settings.single] if settings.single else None)
+    candidates = candidate_cameras(problem, config["candidates"], config["seed"])
+    union = layout_from_vector(problem.placement, candidates.ravel())
+    session.evaluator.library.ensure(union.cameras)
+    uncovered, _ = problem.layout_figures(union, problem.objective_names)
+    worst = max(uncovered, key=uncovered.get)
+    progress(f"all {len(candidates)} candidate cameras together leave "
+             + ", ".join(f"{name} {pct:.3f} %" for name, pct in uncovered.items())
+             + " uncovered: no layout of fewer does better")
+    if uncovered[worst] > target_pct:
+        raise InputError("--target-uncovered", None, f"{target_pct:g} % cannot be reached: even "
+                         f"all {len(candidates)} candidate cameras together leave "
+                         f"{uncovered[worst]:.3f} % of '{worst}' uncovered (space inside solid "
+                         "geometry or hidden from the whole placement area); give a target "
+                         f"above {uncovered[worst]:.3f}")
 
 
 def _best_for_target(pareto):

@@ -233,15 +233,25 @@ def test_minimum_camera_count(small_cell, tmp_path, capsys):
         (out / summary["counts"][0]["file"]).read_text()
     assert "1 cameras needed" in capsys.readouterr().out
 
-    out = tmp_path / "hard"
-    assert main(["optimize", str(small_cell), "--out", str(out), "--target-uncovered", "0.01",
+    out = tmp_path / "impossible"  # below all the candidates together: refused up front
+    assert main(["optimize", str(small_cell), "--out", str(out), "--target-uncovered", "0.0001",
+                 *quick]) == 2
+    err = capsys.readouterr().err
+    floor = float(re.search(r"together leave ([0-9.]+) % of", err)[1])
+    (error,) = [line for line in err.splitlines() if line.startswith("drake-occl ")]
+    assert floor > 0.0001 and "--target-uncovered: 0.0001 % cannot be reached" in error
+    assert not list(out.glob("cameras_*"))
+
+    out = tmp_path / "hard"  # reachable by all six, not by two of them
+    target = f"{floor + 0.001:.3f}"
+    assert main(["optimize", str(small_cell), "--out", str(out), "--target-uncovered", target,
                  "--max-cameras", "2", *quick]) == 1
     summary = json.loads((out / "pareto.json").read_text())
     assert summary["cameras_needed"] is None and not (out / "selected.yaml").exists()
     assert [c["cameras"] for c in summary["counts"]] == [1, 2]
     assert all(not c["reached"] for c in summary["counts"])
     err = capsys.readouterr().err
-    assert "even 2 cameras do not keep every scenario at or below 0.01 %" in err
+    assert f"even 2 cameras do not keep every scenario at or below {float(target):g} %" in err
 
 
 @pytest.mark.slow
