@@ -166,7 +166,7 @@ def test_ctrl_c_in_commission_ends_in_one_line(write_cell, cell_yaml, tmp_path):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"})
     with pytest.raises(subprocess.TimeoutExpired):  # still at work after its imports
-        process.wait(timeout=8)
+        process.wait(timeout=3)
     process.send_signal(signal.SIGINT)
     stdout, rest = process.communicate(timeout=60)
     assert process.returncode == 130, rest
