@@ -224,18 +224,21 @@ def test_a_camera_whose_frames_stop_goes_stale_and_sees_nothing(files, tmp_path,
     text = capsys.readouterr().out.splitlines()
     assert "stale" in text[-1] and "top" in text[-1] and "stale" not in text[0]
 
+# The cell with an arm east of the slab, pointing west over it.
+ARM_CELL = CELL + """directives:
+  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
+  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.9, 0.9, 0]}}
+named_poses:
+  ready: {arm: [3.14, 0, 0, 0, 1.57, 0]}
+"""
+
 
 def test_with_a_plan_the_guard_decides_on_the_recorded_labels(files, write_cell, tmp_path,
                                                               capsys):
     _, layouts = files
     # An arm east of the slab reaches west over it at 0.3 s; the slab exists in one
     # recording only, and only there does it hide space the arm moves into.
-    scenario = write_cell(CELL + """directives:
-  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
-  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.9, 0.9, 0]}}
-named_poses:
-  ready: {arm: [3.14, 0, 0, 0, 1.57, 0]}
-""", name="arm_cell.yaml")
+    scenario = write_cell(ARM_CELL, name="arm_cell.yaml")
     plan = tmp_path / "plan.yaml"
     plan.write_text("robots:\n  arm:\n    motions:\n      - {name: reach, start: 0.3, "
                     "duration: 0.3, to: [3.14, 1.0, 0, 0, 1.57, 0]}\n")
@@ -365,12 +368,7 @@ def test_ctrl_c_ends_in_one_line_with_the_decisions_so_far(files, write_cell, tm
     """SIGINT after the first tick: exit 130, one line on stderr, and the events file
     holds every decision printed before it."""
     _, layouts = files
-    scenario = write_cell(CELL + """directives:
-  - add_model: {name: arm, file: package://drake_occl_models/industrial_arm.sdf}
-  - add_weld: {parent: world, child: arm::base, X_PC: {translation: [1.9, 0.9, 0]}}
-named_poses:
-  ready: {arm: [3.14, 0, 0, 0, 1.57, 0]}
-""", name="arm_cell.yaml")
+    scenario = write_cell(ARM_CELL, name="arm_cell.yaml")
     plan = tmp_path / "plan.yaml"
     plan.write_text("robots:\n  arm:\n    motions:\n      - {name: reach, start: 0.0, "
                     "duration: 0.05, to: [3.14, 0.3, 0, 0, 1.57, 0]}\n")
