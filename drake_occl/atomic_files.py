@@ -121,17 +121,16 @@ def output_lines(path):
         raise _named(error, path) from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as lines:
-            yield lines
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except OSError as error:
-        Path(tmp).unlink(missing_ok=True)
-        raise _named(error, path) from None
+            yield lines  # the caller's own errors pass through; the lines so far are kept
     finally:
-        if Path(tmp).exists():
-            os.replace(tmp, path)  # interrupted: the lines so far, whole
+        try:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a result file is not
+            os.replace(tmp, path)
+        except OSError as error:
+            Path(tmp).unlink(missing_ok=True)
+            raise _named(error, path) from None
 
 
 def unwritable_reason(path) -> str | None:

@@ -328,9 +328,6 @@ def _optimize(args):
     if out.exists() and not out.is_dir():
         raise InputError("--out", None, f"'{out}' is a file, not a folder")
     check_run_folder(out)  # no link where a run writes, its lock included
-    if args.population is not None and args.generations is not None:
-        from drake_occl.scenario import check_evaluations
-        check_evaluations("--generations", None, args.population, args.generations)
     _cap_workers(args)
     settings = OptimizationSettings(
         scenario=args.scenario, out=args.out, cameras=args.cameras,
@@ -348,8 +345,13 @@ def _optimize(args):
                     settings, args.target_uncovered, args.max_cameras, progress), args.out)
             pareto = run_optimization(settings, progress=progress)
     except KeyboardInterrupt:
-        print(f"drake-occl optimize: interrupted; {args.out} holds the last generation's "
-              "checkpoint: continue with --resume", file=sys.stderr)
+        from drake_occl.run_folder import CHECKPOINT_FILE
+        if any(out.glob(CHECKPOINT_FILE)) or any(out.glob(f"cameras_*/{CHECKPOINT_FILE}")):
+            print(f"drake-occl optimize: interrupted; {args.out} holds the last generation's "
+                  "checkpoint: continue with --resume", file=sys.stderr)
+        else:
+            print("drake-occl optimize: interrupted before the first generation's checkpoint; "
+                  "run it again to start over", file=sys.stderr)
         return 130
     chosen = pareto["solutions"][pareto["selected"]]
     figures = ", ".join(f"{name} {pct:.2f} %" for name, pct in chosen["uncovered_pct"].items())
@@ -620,6 +622,10 @@ def _inspect(args):
                          f"{sorted(scenario.named_poses)} nor a scenario {sorted(poses)}")
     counts = legend = None
     if args.by_cameras:
+        if collisions:
+            raise InputError("--by-cameras", None, f"counts cameras on collision-free poses "
+                             f"only, and {collisions[0]}: inspect without --by-cameras to "
+                             "look at it")
         if args.pose is not None and args.pose not in poses:
             raise InputError("--by-cameras", None, f"counts cameras on scenario poses; "
                              f"'{args.pose}' is no scenario {sorted(poses)}")

@@ -213,7 +213,7 @@ def show_poses(meshcat, scenario, layout, pose_sets, show_covered=False, counts=
             paths.append(path)
             times.append(k * POSE_SECONDS)
             if contacts is not None and len(contacts[k]):
-                contact_path = f"/contacts/{k:03d}_{name}_{pose.name}"
+                contact_path = f"/contacts/{path_element(f'{k:03d}_{name}_{pose.name}')}"
                 draw_points(meshcat, contact_path, contacts[k], (1.0, 0.0, 0.0),
                             3 * detector.grid.size)
                 show_during(meshcat, contact_path, k * POSE_SECONDS, (k + 1) * POSE_SECONDS)

@@ -76,7 +76,7 @@ from drake_occl.run_folder import (
     restore_checkpoint,
     run_identity,
 )
-from drake_occl.scenario import load_scenario
+from drake_occl.scenario import check_evaluations, load_scenario
 from drake_occl.scenario_bundle import bundle_scenario
 from drake_occl.visibility_workers import VisibilityWorkers
 from drake_occl.voxel_grid import DEFAULT_MAX_VOXELS
@@ -389,6 +389,7 @@ def _resolved_config(settings, scenario):
         if config[key] < least:
             raise InputError(f"--{key.replace('_', '-')}", None,
                              f"must be at least {least}, got {config[key]}")
+    check_evaluations("--generations", None, config["population"], config["generations"])
     if settings.workers < 1:
         raise InputError("--workers", None, f"must be at least 1, got {settings.workers}")
     config["workers"] = settings.workers

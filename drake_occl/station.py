@@ -17,7 +17,8 @@ boundary (docs/design.md, section 2.2):
 Subsystems keep stable names for callers that need them: ``scene_graph``,
 ``occlusion_detector``, ``path_guard`` and ``plan`` (PlanPositions, whose
 ``trajectory`` is the resolved plan), ``meshcat_visualizer`` and one
-``RgbdSensor`` per rendered camera, named after it. The plant of a kinematic
+``RgbdSensor`` per rendered camera, named ``camera_<name>``
+(cell_diagram.sensor_name). The plant of a kinematic
 cell is not a system of the diagram (it has no dynamics to integrate).
 """
 

@@ -17,8 +17,8 @@ parsed copy (never the vendor's file) and says what it changed, one line each:
   without a mass, moments that no body has) is dropped (masses are not used).
 
 What cannot be guessed is refused naming the file, the element and what to do
-(:func:`check_urdf`): xacro source, kinematic loops, links outside the tree,
-joints naming unknown links and limits with lower above upper.
+(by :func:`normalize_urdf`): xacro source, kinematic loops, links outside the
+tree, joints naming unknown links and limits with lower above upper.
 """
 
 import collections
@@ -54,14 +54,6 @@ def check_not_xacro(path, root=None):
 def xacro_source(path, found) -> InputError:
     """The refusal of a file holding xacro source ``found``."""
     return InputError(path, None, f"holds xacro source ('{found}'): " + _xacro_command(Path(path)))
-
-
-def check_urdf(root, path):
-    """Raises InputError for a URDF tree Drake cannot model: a joint naming an
-    unknown link, a link with two parents (a kinematic loop), a link outside the
-    tree, a joint whose lower limit is above its upper."""
-    _check_joints(root, path)
-    _check_tree(root, path)
 
 
 def _check_joints(root, path):
@@ -106,8 +98,11 @@ def _check_tree(root, path):
 
 
 def normalize_urdf(root, path) -> list[str]:
-    """Checks (check_not_xacro, check_urdf) and normalizes a URDF tree in place;
-    returns one line per kind of change made (see the module docstring)."""
+    """Checks and normalizes a URDF tree in place; returns one line per kind of
+    change made (see the module docstring). Raises InputError for a tree Drake
+    cannot model: xacro source, a joint naming an unknown link or with its lower
+    limit above its upper, a link with two parents (a kinematic loop) or outside
+    the tree (checked once the world link is dropped)."""
     check_not_xacro(path, root)
     _check_joints(root, path)
     notes = [_drop_world_link(root, path)]

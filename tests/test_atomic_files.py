@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from drake_occl.atomic_files import (
+    output_lines,
     publish_files,
     unwritable_reason,
     write_atomic,
@@ -132,3 +133,19 @@ def test_a_full_disk_while_staging_publishes_nothing(tmp_path, monkeypatch):
                       last=("index.html",))
     monkeypatch.undo()
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_output_lines_keep_what_was_written_and_let_the_callers_errors_pass(tmp_path):
+    path = tmp_path / "events.jsonl"
+    with pytest.raises(KeyboardInterrupt), output_lines(path) as lines:
+        lines.write("one\n")
+        raise KeyboardInterrupt  # Ctrl-C: the lines so far, published whole
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.read_text() == "one\n" and stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
+    with pytest.raises(OSError) as error, output_lines(path) as lines:
+        lines.write("two\n")
+        raise OSError(errno.EIO, "the caller's own error", "elsewhere")
+    assert error.value.filename == "elsewhere"  # not blamed on the events file
+    assert path.read_text() == "two\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["events.jsonl"]  # no temporary left

@@ -160,6 +160,10 @@ CASES = [
     row(OPTIMIZE, options=["--population", "10000", "--generations", "10000"], file="option",
         words=["--generations: population 10,000 x generations 10,000 = 100,000,000 layout "
                "evaluations; at most 10,000,000"]),
+    row(OPTIMIZE, ("scenario", "generations: 1,", "generations: 100000,"),
+        options=["--population", "1000"], file="option",  # one from the file, one given
+        words=["--generations: population 1,000 x generations 100,000 = 100,000,000 layout "
+               "evaluations; at most 10,000,000"]),
     row(OPTIMIZE, ("scenario", "population: 4", "population: 1000000000"),
         words=["optimizer.population: 1,000,000,000; at most 10,000"]),
     row(DETECT, ("scenario", "random: {count: 1,", "random: {count: 1000000,"),

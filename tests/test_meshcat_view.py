@@ -73,6 +73,11 @@ def test_inspect_shows_a_named_pose_in_collision_and_says_so(write_cell, cell_ya
     assert "arm::link_4 touches floor" in said[0]
     names = scene_tree(page.as_uri(), tmp_path)
     assert {"contacts", "000_ready_ready", "voxels", "cell"} <= names
+    counted = drake_occl("inspect", scenario, "--layout", tmp_path / "layout.yaml", "--html",
+                         tmp_path / "counts.html", "--by-cameras")
+    (line,) = counted.stderr.splitlines()
+    assert counted.returncode == 2 and "--by-cameras: counts cameras on collision-free poses " \
+        "only, and " in line and "named_poses.ready" in line and "arm::link_4 touches" in line
 
 
 @needs_chromium

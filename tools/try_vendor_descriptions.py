@@ -16,8 +16,8 @@ Fetch the packages into a scratch folder outside the repository first:
     python tools/try_vendor_descriptions.py /tmp/vendor [--xacro /tmp/xacro]
         [--only NAME ...] [--format urdf|xacro|mjcf ...] [--keep DIR]
 
-Wheels in the folder are unpacked beside themselves (``python -m zipfile -e``) on
-the first run. A description whose package or file is missing is reported as such.
+Wheels in the folder are unpacked into ``VENDOR/unpacked/`` on the first run. A
+description whose package or file is missing is reported as such.
 """
 
 import argparse
@@ -200,7 +200,8 @@ def try_description(description, vendor, xacro, folder) -> Outcome:
         outcome.seconds = time.monotonic() - start
         return outcome
     outcome.notes = import_notes(step.stderr)
-    root_body = re.search(r"child: robot::(\S+?),", step.stdout).group(1)
+    # The printed add_weld line names the root body (quoted where YAML needs it).
+    root_body = re.search(r"child: \"?robot::([^\",]+)\"?,", step.stdout).group(1)
     (folder / "layout.yaml").write_text(LAYOUT)
     cells = {
         "imported": CELL.format(package_xmls=f"[{folder / 'package' / 'package.xml'}]",
@@ -264,7 +265,8 @@ def import_notes(stderr):
     for line in stderr.splitlines():
         if line.startswith("imported '"):
             break
-        if line and not line.startswith(("WARNING:", "INFO:", " ")):
+        if line and not line.startswith(("WARNING:", "INFO:", " ")) and \
+                "parser warned" not in line:
             notes.append(line.removeprefix("drake-occl: "))
     return notes
 
