@@ -607,6 +607,9 @@ def _inspect(args):
     cell = build_cell_diagram(scenario, [])
     collisions = []  # named poses in collision: shown, to look at, and said
     poses = scenario_poses(cell, scenario, collisions)
+    if collisions and args.by_cameras:
+        raise InputError("--by-cameras", None, f"counts cameras on collision-free poses only, "
+                         f"and {collisions[0]}: inspect without --by-cameras to look at it")
     for error in collisions:
         print(f"drake-occl inspect: {error} (shown, the contacts as red points)",
               file=sys.stderr)
@@ -622,10 +625,6 @@ def _inspect(args):
                          f"{sorted(scenario.named_poses)} nor a scenario {sorted(poses)}")
     counts = legend = None
     if args.by_cameras:
-        if collisions:
-            raise InputError("--by-cameras", None, f"counts cameras on collision-free poses "
-                             f"only, and {collisions[0]}: inspect without --by-cameras to "
-                             "look at it")
         if args.pose is not None and args.pose not in poses:
             raise InputError("--by-cameras", None, f"counts cameras on scenario poses; "
                              f"'{args.pose}' is no scenario {sorted(poses)}")
