@@ -129,18 +129,20 @@ def _rounded_up(z):
 
 @numba.njit(cache=True, boundscheck=False, inline="always")
 def _project_point(R, p, wx, wy, wz, fx, fy, cx, cy, width, height, z_near, z_far):
-    """(pixel index, -1 outside the frustum; optical depth as float32, rounded up
-    inside it) of a world point in the camera with rotation R = R_CW and translation p = p_CW."""
+    """(pixel index, -1 outside the frustum; optical depth [m], float64) of a world
+    point in the camera with rotation R = R_CW and translation p = p_CW. Compared
+    with a float32 threshold in float64, the depth gives the same answer as its
+    rounded_up_depth does (what the fixed cameras store)."""
     z = R[2, 0] * wx + R[2, 1] * wy + R[2, 2] * wz + p[2]
     if z < z_near or z > z_far:
-        return -1, np.float32(z)
+        return -1, z
     u = fx * (R[0, 0] * wx + R[0, 1] * wy + R[0, 2] * wz + p[0]) / z + cx
     if u < 0.0 or u >= width:
-        return -1, np.float32(z)
+        return -1, z
     v = fy * (R[1, 0] * wx + R[1, 1] * wy + R[1, 2] * wz + p[1]) / z + cy
     if v < 0.0 or v >= height:
-        return -1, np.float32(z)
-    return int(v) * width + int(u), _rounded_up(z)
+        return -1, z
+    return int(v) * width + int(u), z
 
 
 @numba.njit(parallel=True, cache=True, boundscheck=False)
@@ -158,7 +160,7 @@ def _classify_fused(xs, ys, zs, R_CW, p_CW, fx, fy, cx, cy, width, height, z_nea
                     if pixel < 0:
                         continue
                     label = OCCLUDED
-                    if z <= thresholds[c, pixel]:
+                    if z <= np.float64(thresholds[c, pixel]):  # exact, as rounded up
                         label = COVERED
                         break
                 labels[base + iz] = label
@@ -175,9 +177,9 @@ def _project(xs, ys, zs, R_CW, p_CW, fx, fy, cx, cy, width, height, z_near, z_fa
             base = (ix * ny + iy) * nz
             for iz in range(nz):
                 for c in range(m):
-                    pixels[base + iz, c], depths[base + iz, c] = _project_point(
-                        R_CW[c], p_CW[c], xs[ix], ys[iy], zs[iz], fx, fy, cx, cy, width, height,
-                        z_near, z_far)
+                    pixel, z = _project_point(R_CW[c], p_CW[c], xs[ix], ys[iy], zs[iz], fx, fy,
+                                              cx, cy, width, height, z_near, z_far)
+                    pixels[base + iz, c], depths[base + iz, c] = pixel, _rounded_up(z)
 
 
 @numba.njit(cache=True, boundscheck=False, inline="always")
