@@ -14,6 +14,9 @@ it states none, read as millimetres when it would be larger than a cell in
 metres, and the tool says so (docs/design.md, section 5.1). A URDF's copy is also
 normalized for Drake (drake_occl.urdf_normalization: a ``world`` link dropped,
 collision-only links drawn, Drake-strict defects fixed), said once with the conversion.
+A URDF or MJCF robot (a moving joint) always gets a copy, with the self-collision
+filters import-robot writes (drake_occl.self_collision, from fewer samples): without
+them a vendor's convex hulls in contact would make every random pose invalid.
 """
 
 import dataclasses
@@ -40,7 +43,7 @@ from drake_occl.yaml_files import first_line
 # Where converted models are kept; by default $XDG_CACHE_HOME/drake-occl or ~/.cache/drake-occl.
 CACHE_ENV = "DRAKE_OCCL_CACHE"
 # Part of every cache key: bump it when conversions change.
-CONVERTER_VERSION = "2"
+CONVERTER_VERSION = "3"
 DRAKE_NAMESPACE = "http://drake.mit.edu"
 # Metres per unit, by the names a scenario's mesh_units takes.
 MESH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
@@ -49,6 +52,11 @@ UNITLESS_MESH_SUFFIXES = (".stl", ".ply", ".obj")
 # A mesh model without a stated unit that is longer than this along an axis when
 # read in metres is read in millimetres [m].
 MAX_CELL_EXTENT = 20.0
+# Configurations sampled for the self-collision filters of a robot used directly
+# (on its first load; import-robot samples self_collision.SAMPLES).
+DIRECT_SAMPLES = 200
+# The name prefix of the collision filter groups this project writes into a URDF.
+FILTER_GROUP_PREFIX = "drake_occl_filter_"
 
 ElementTree.register_namespace("drake", DRAKE_NAMESPACE)
 
@@ -92,8 +100,8 @@ def cache_dir() -> Path:
 
 
 def parse_model(path):
-    """The XML tree of a URDF or SDF file; raises InputError naming the file (and
-    saying to run xacro first on xacro source)."""
+    """The XML tree of a URDF, SDF or MJCF file; raises InputError naming the file
+    (and saying to run xacro first on xacro source)."""
     try:
         return ElementTree.parse(path)
     except ElementTree.ParseError as error:
@@ -129,8 +137,10 @@ def mesh_references(root, model_path, package_map, scenario_folder=None) -> list
 def drake_ready_model(url, local_path, package_xmls=(), *, package_paths=None,
                       scenario_folder=None, mesh_unit=None, mesh_name=None) -> str:
     """The URL of a model Drake can render and collide: ``url`` itself when its
-    meshes are all OBJ or glTF (and a mesh model is in metres), else that of a
-    converted copy in the cache.
+    meshes are all OBJ or glTF, it needs no normalization and no self-collision
+    filters (an SDF, a URDF without moving joints or imported by import-robot), and a
+    mesh model is in metres; else that of a copy in the cache: every MJCF file, a
+    URDF normalized, converted or given filters, a mesh model scaled.
 
     ``local_path``: the file ``url`` names; ``package_xmls``, ``package_paths``: the
     scenario's (absolute), ``scenario_folder``: its folder. For a mesh file as a
@@ -150,7 +160,8 @@ def drake_ready_model(url, local_path, package_xmls=(), *, package_paths=None,
     package_map = make_package_map([*package_xmls, *enclosing_package_xmls(local_path)],
                                    package_paths)
     references = mesh_references(tree.getroot(), local_path, package_map, scenario_folder)
-    if not notes and not any(r.needs_conversion for r in references):
+    filtered = _needs_urdf_filters(tree.getroot())
+    if not notes and not filtered and not any(r.needs_conversion for r in references):
         return url
     key = _content_key([local_path, *(r.path for r in references)])
     target = cache_dir() / key / local_path.name
@@ -168,13 +179,51 @@ def drake_ready_model(url, local_path, package_xmls=(), *, package_paths=None,
                 reference.set_uri("file://" + str(folder / name))
             else:
                 reference.set_uri("file://" + str(reference.path))
-        write_model(tree, target)
+        if filtered:
+            from drake_occl.robot_import import add_filter_groups  # it builds on this module
+            from drake_occl.urdf_normalization import root_link
+
+            _write_with_filters(tree, target, root_link(tree.getroot()), local_path,
+                                add_filter_groups)
+        else:
+            write_model(tree, target)
         for note in notes:
             print(f"drake-occl: {note}; in the copy {target}", file=sys.stderr)
         if converted:
             _say_converted(local_path, len(converted), folder)
     parser_warnings.name_copy(target, local_path)
     return "file://" + str(target)
+
+
+def _needs_urdf_filters(root):
+    """Whether a URDF tree has a moving joint and no self-collision filters of ours
+    (an import-robot package has them)."""
+    if root.tag != "robot" or all(joint.get("type") == "fixed" for joint in root.iter("joint")):
+        return False
+    groups = root.iter(f"{{{DRAKE_NAMESPACE}}}collision_filter_group")
+    return not any(g.get("name", "").startswith(FILTER_GROUP_PREFIX) for g in groups)
+
+
+def _write_with_filters(tree, target, base, source, add_filters):
+    """Writes the robot ``tree`` at ``target`` with the self-collision filters that
+    import-robot computes (drake_occl.self_collision, from DIRECT_SAMPLES poses of
+    the robot welded at its link ``base``), added by ``add_filters(root, pairs)``;
+    says in one line how many pairs of ``source`` (the user's file) it filtered.
+    The robot is loaded from a draft beside ``target``, so relative files resolve."""
+    from drake_occl.robot_import import load_welded  # it builds on this module
+    from drake_occl.self_collision import SAMPLES, collision_matrix
+
+    draft = target.parent / f".unfiltered.{target.name}"
+    write_model(tree, draft)
+    plant, context, instance, _owners = load_welded(draft, [], base, source)
+    matrix, _ = collision_matrix(plant, context, instance, samples=DIRECT_SAMPLES,
+                                 source=str(source))
+    add_filters(tree.getroot(), matrix.pairs())
+    write_model(tree, target)
+    draft.unlink()
+    print(f"drake-occl: {source}: {len(matrix.pairs())} link pairs filtered from self-collision "
+          f"checks (in contact at the zero configuration or in nearly all of "
+          f"{DIRECT_SAMPLES} sampled poses; import-robot samples {SAMPLES})", file=sys.stderr)
 
 
 def _parse_normalized(path):
@@ -227,17 +276,27 @@ def _guessed_scale(path, name, extents) -> float:
 
 def _drake_ready_mjcf(path):
     """The cached Drake-ready copy of an MJCF file (drake_occl.mjcf_models)."""
-    from drake_occl.mjcf_models import make_drake_ready, read_mjcf  # it builds on this module
+    from drake_occl.mjcf_models import (  # it builds on this module
+        add_collision_exclusions,
+        make_drake_ready,
+        read_mjcf,
+    )
 
     model = read_mjcf(path)
     target = cache_dir() / _content_key([*model.sources, *(p for _, p in model.assets)]) \
         / path.name
     if not target.is_file():
-        notes = make_drake_ready(model, target.parent, copy_assets=False).notes
-        write_model(model.tree, target)
-        for note in notes:
+        ready = make_drake_ready(model, target.parent, copy_assets=False)
+        for note in ready.notes:
             print(f"drake-occl: {path}: {note} (once: the cache is keyed by content)",
                   file=sys.stderr)
+        joints = [j for j in model.tree.getroot().iter("joint") if j.get("type") != "free"]
+        if joints:
+            _write_with_filters(model.tree, target, ready.root_body, path,
+                                add_collision_exclusions)
+        else:
+            write_model(model.tree, target)
+    parser_warnings.name_copy(target, path)
     return target
 
 

@@ -39,7 +39,13 @@ from drake_occl.mjcf_models import (
     make_drake_ready,
     read_mjcf,
 )
-from drake_occl.model_meshes import DRAKE_NAMESPACE, mesh_references, parse_model, write_model
+from drake_occl.model_meshes import (
+    DRAKE_NAMESPACE,
+    FILTER_GROUP_PREFIX,
+    mesh_references,
+    parse_model,
+    write_model,
+)
 from drake_occl.model_packages import (
     add_model_packages,
     enclosing_package_xmls,
@@ -140,7 +146,7 @@ def _write_package(urdf, tree, out, name, max_triangles, srdf, mesh_format, samp
     write_model(tree, urdf_out)
 
     return _finish_package(urdf, tree, urdf_out, package_xml, root_link(root), name, srdf,
-                           samples, _add_filter_groups, len(converted), triangles_in,
+                           samples, add_filter_groups, len(converted), triangles_in,
                            triangles_out)
 
 
@@ -175,7 +181,8 @@ def _finish_package(source, tree, model_out, package_xml, base, name, srdf, samp
     """The steps every import ends with, on the model written at ``model_out``: the
     self-collision filters (added to ``tree`` by ``add_filters(root, pairs)`` and
     written again), a ready pose and the dimensions; returns the ImportedRobot."""
-    plant, context, instance, _owners = _load(model_out, package_xml, base, source)
+    plant, context, instance, _owners = load_welded(model_out, [package_xml], base,
+                                                     source)
     links = {plant.get_body(b).name() for b in plant.GetBodyIndices(instance)}
     srdf_pairs = srdf_disabled_pairs(srdf, links) if srdf is not None else []
     matrix, positions = collision_matrix(plant, context, instance, srdf_pairs, samples,
@@ -313,17 +320,18 @@ def _mesh_target(reference, mesh_format, taken):
         k += 1
 
 
-def _load(urdf, package_xml, root_link, source):
-    """(plant, plant context, instance, owners) of a URDF welded at its root link in
-    a plant with a SceneGraph; keep ``owners`` (the diagram and its root context)
-    while using the plant context. Drake's warnings are said of ``source``."""
+def load_welded(model, package_xmls, root_link, source):
+    """(plant, plant context, instance, owners) of a model file (URDF or MJCF) welded
+    at its root link in a plant with a SceneGraph; keep ``owners`` (the diagram and
+    its root context) while using the plant context. Drake's warnings are said of
+    ``source``."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     parser = Parser(plant)
-    add_model_packages(parser.package_map(), [package_xml])
-    with parser_warnings.summarized({str(urdf): str(source)}):
+    add_model_packages(parser.package_map(), package_xmls)
+    with parser_warnings.summarized({str(model): str(source)}):
         try:
-            (instance,) = parser.AddModels(str(urdf))
+            (instance,) = parser.AddModels(str(model))
         except Exception as error:  # Drake's parse errors
             raise InputError(source, None, first_line(error)) from None
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(root_link, instance))
@@ -335,14 +343,14 @@ def _load(urdf, package_xml, root_link, source):
                                                                                root_context)
 
 
-def _add_filter_groups(root, pairs):
+def add_filter_groups(root, pairs):
     """Adds one Drake collision filter group per link pair, ignoring itself."""
     tag = f"{{{DRAKE_NAMESPACE}}}collision_filter_group"
     for old in root.findall(tag):
-        if old.get("name", "").startswith("drake_occl_filter_"):
+        if old.get("name", "").startswith(FILTER_GROUP_PREFIX):
             root.remove(old)
     for a, b in pairs:
-        group = ElementTree.SubElement(root, tag, name=f"drake_occl_filter_{a}__{b}")
+        group = ElementTree.SubElement(root, tag, name=f"{FILTER_GROUP_PREFIX}{a}__{b}")
         for link in (a, b):
             ElementTree.SubElement(group, f"{{{DRAKE_NAMESPACE}}}member", link=link)
         ElementTree.SubElement(group, f"{{{DRAKE_NAMESPACE}}}ignored_collision_filter_group",

@@ -206,3 +206,51 @@ def test_an_obj_s_own_materials_yield_to_the_model_s_colours(tmp_path):
     written = tmp_path / "cache" / model.tree.getroot().find("asset/mesh").get("file")
     assert "mtllib" not in written.read_text() and "vn " in written.read_text()
     assert model.tree.getroot().find("asset/mesh").get("name") == "flange"
+
+
+# link_2 turns about its own axis inside the base: in contact with it in every pose
+# (a vendor's housing that holds its neighbour), not its joint's parent.
+KNOT_XML = """\
+<mujoco model="knot">
+  <worldbody>
+    <body name="base">
+      <freejoint/>
+      <geom type="box" size="0.2 0.2 0.2" pos="0 0 0.2"/>
+      <body name="link_1" pos="0 0 0.4">
+        <joint name="j1" type="hinge" axis="0 0 1" range="-90 90"/>
+        <geom type="box" size="0.05 0.05 0.3" pos="0 0 0.3"/>
+        <body name="link_2" pos="0 0 -0.2">
+          <joint name="j2" type="hinge" axis="0 0 1" range="-90 90"/>
+          <geom type="sphere" size="0.1"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_an_mjcf_used_directly_gets_the_self_collision_filters_import_robot_writes(
+        write_cell, tmp_path, capsys):
+    import xml.etree.ElementTree as ElementTree
+
+    from drake_occl.cell_diagram import build_cell_diagram
+    from drake_occl.poses import scenario_poses
+    from drake_occl.scenario import load_scenario
+    from tests.test_robot_import import penetrating_pairs
+
+    (tmp_path / "knot.xml").write_text(KNOT_XML)
+    scenario = load_scenario(filename=write_cell("""
+        directives:
+          - add_model: {name: knot, file: knot.xml}
+          - add_weld: {parent: world, child: knot::base, X_PC: {translation: [0, 0, 0.1]}}
+        scenarios: [{name: s, random: {count: 3, moving: all, seed: 0}}]
+        """))
+    assert f"{tmp_path / 'knot.xml'}: 1 link pairs filtered" in capsys.readouterr().err
+    copy = scenario.directives[0].add_model.file[len("file://"):]
+    excluded = [(e.get("body1"), e.get("body2"))
+                for e in ElementTree.parse(copy).getroot().iter("exclude")]
+    assert excluded == [("base", "link_2")]
+    assert ("base", "link_2") in penetrating_pairs(tmp_path / "knot.xml", q=[0.3, 1.0])
+    assert not penetrating_pairs(copy, q=[0.3, 1.0])
+    assert len(scenario_poses(build_cell_diagram(scenario, []), scenario)["s"]) == 3

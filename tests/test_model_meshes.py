@@ -203,8 +203,10 @@ def test_a_vendor_urdf_used_directly_is_normalized_and_welded_by_the_scenario(lo
     for note in NORMALIZED:
         assert err.count(f"vendor_arm.urdf: {note}") == 1
     assert (tmp_path / "vendor_arm.urdf").read_text() == VENDOR_ARM
+    # Said once, when its self-collision filters were computed, of the user's file.
+    assert err.count(f"parser warned 2 times about {tmp_path / 'vendor_arm.urdf'}") == 1
     cell = build_cell_diagram(scenario, [])
-    assert f"parser warned 2 times about {tmp_path / 'vendor_arm.urdf'}" in capsys.readouterr().err
+    assert "parser warned" not in capsys.readouterr().err
     plant = cell.plant
     context = plant.CreateDefaultContext()
     assert plant.GetBodyByName("base_link").EvalPoseInWorld(context).translation() == \
@@ -354,3 +356,49 @@ def test_mesh_colours_are_kept_unless_the_urdf_gives_its_own(tmp_path):
     assert sorted(p.name for p in meshes.iterdir()) == ["000_red.mtl", "000_red.obj",
                                                         "001_blue.obj"]
     assert "Kd 0.8 0.102 0.102" in (meshes / "000_red.mtl").read_text()  # 8-bit colours
+
+
+def test_a_urdf_used_directly_gets_the_self_collision_filters_import_robot_writes(
+        load_cell, tmp_path, capsys):
+    from drake_occl.poses import scenario_poses
+    from tests.test_robot_import import ALWAYS_URDF, penetrating_pairs
+
+    # link_a and link_c are spheres at one point whatever the joints: no pose is free
+    # of that contact, unless the pair is filtered.
+    (tmp_path / "knot.urdf").write_text(ALWAYS_URDF)
+    text = """
+        directives:
+          - add_model: {name: knot, file: knot.urdf}
+          - add_weld: {parent: world, child: knot::link_a, X_PC: {translation: [0, 0, 0.5]}}
+        scenarios: [{name: s, random: {count: 3, moving: all, seed: 0}}]
+        """
+    scenario = load_cell(text)
+    copy = scenario.directives[0].add_model.file[len("file://"):]
+    assert f"{tmp_path / 'knot.urdf'}: 1 link pairs filtered from self-collision checks" in \
+        capsys.readouterr().err
+    q = [0.5, 1.0, 0.3]
+    assert ("link_a", "link_c") in penetrating_pairs(tmp_path / "knot.urdf", q=q)
+    assert not penetrating_pairs(copy, q=q)
+    assert len(scenario_poses(build_cell_diagram(scenario, []), scenario)["s"]) == 3
+    assert load_cell(text).directives[0].add_model.file == "file://" + copy
+    assert capsys.readouterr().err == ""  # computed once: the cache is keyed by content
+
+
+def test_an_imported_urdf_keeps_its_own_filters_and_a_jointless_one_its_file(load_cell,
+                                                                              tmp_path):
+    from drake_occl.robot_import import import_robot
+    from tests.test_robot_import import ALWAYS_URDF
+
+    (tmp_path / "knot.urdf").write_text(ALWAYS_URDF)
+    import_robot(tmp_path / "knot.urdf", tmp_path / "knot", samples=50)
+    (tmp_path / "fixed.urdf").write_text(ALWAYS_URDF.replace('type="revolute"', 'type="fixed"'))
+    scenario = load_cell("""
+        package_xmls: [knot/package.xml]
+        directives:
+          - add_model: {name: knot, file: package://knot/knot.urdf}
+          - add_weld: {parent: world, child: knot::link_a}
+          - add_model: {name: fixed, file: fixed.urdf}
+          - add_weld: {parent: world, child: fixed::link_a}
+        """)
+    assert [d.add_model.file for d in scenario.directives if d.add_model] == \
+        ["package://knot/knot.urdf", f"file://{tmp_path / 'fixed.urdf'}"]
