@@ -254,3 +254,23 @@ def test_an_mjcf_used_directly_gets_the_self_collision_filters_import_robot_writ
     assert ("base", "link_2") in penetrating_pairs(tmp_path / "knot.xml", q=[0.3, 1.0])
     assert not penetrating_pairs(copy, q=[0.3, 1.0])
     assert len(scenario_poses(build_cell_diagram(scenario, []), scenario)["s"]) == 3
+
+
+def test_drake_s_warnings_on_an_mjcf_used_directly_name_the_user_s_file(write_cell, tmp_path,
+                                                                        capsys):
+    from drake_occl.cell_diagram import build_cell_diagram
+    from drake_occl.model_meshes import cache_dir
+    from drake_occl.scenario import load_scenario
+
+    (tmp_path / "post.xml").write_text("""<mujoco model="post"><worldbody><body name="post">
+        <camera name="eye"/><geom type="box" size="0.1 0.1 0.5"/></body></worldbody></mujoco>""")
+    scenario = load_scenario(filename=write_cell("""
+        directives:
+          - add_model: {name: post, file: post.xml}
+          - add_weld: {parent: world, child: post::post, X_PC: {translation: [1, 1, 0.5]}}
+        """))
+    capsys.readouterr()
+    build_cell_diagram(scenario, [])
+    said = capsys.readouterr().err
+    assert f"Drake's parser warned 1 time about {tmp_path / 'post.xml'} (first: camera" in said
+    assert str(cache_dir()) not in said
