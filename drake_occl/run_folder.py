@@ -23,7 +23,8 @@ checkpoint that is data (never code), and results that appear all at once.
   writing leaves no ``pareto.json`` that points at missing files; a file the
   manifest does not record (a user's ``solutions/important.yaml``) is never
   replaced nor deleted; ``--resume`` of a finished run reports it and changes
-  nothing, even when a user edited its files since.
+  nothing, even when a user edited its files since. A folder finished by an
+  earlier version (its manifest ``DIR/.finished.json``) is taken as finished.
 - :func:`check_run_folder`: a symbolic link or a special file where a run
   writes (``.lock`` included) is refused up front; the lock is opened without
   following links.
@@ -61,6 +62,8 @@ from drake_occl.scenario_bundle import scenario_files
 LOCK_FILE = ".lock"
 CHECKPOINT_FILE = "checkpoint.npz"
 MANIFEST_FILE = ".optimize.json"
+# The manifest's name in earlier versions, which wrote it once a run had finished.
+OLD_MANIFEST_FILE = ".finished.json"
 PARETO_FILE = "pareto.json"
 # The result files besides solutions/NNN.yaml, and the manifest's writer.
 RESULT_FILES = (PARETO_FILE, "selected.yaml", "history.csv", "pareto.png", "convergence.png")
@@ -371,6 +374,23 @@ def finished_results(folder, identity) -> dict | None:
     return manifest
 
 
+def adopt_old_manifest(folder):
+    """Renames the manifest of a run finished by an earlier version (OLD_MANIFEST_FILE:
+    the identity and each file's SHA-256, written once every file was) to
+    MANIFEST_FILE, marked complete, so that the folder resumes and finishes as
+    before. Anything else of that name (a link, not such a manifest) is left as it is."""
+    old, new = Path(folder) / OLD_MANIFEST_FILE, Path(folder) / MANIFEST_FILE
+    if os.path.lexists(new) or old.is_symlink() or not old.is_file():
+        return
+    try:
+        manifest = json.loads(old.read_text())
+    except (OSError, ValueError):
+        return
+    if isinstance(manifest, dict) and isinstance(manifest.get("files"), dict):
+        write_atomic(new, json.dumps({**manifest, "complete": True}, indent=1))
+        old.unlink()
+
+
 def check_run_folder(folder):
     """Refuses (InputError) a run folder with a symbolic link or a special file
     where a run writes: its lock, checkpoint, manifest, results and solutions,
@@ -425,6 +445,7 @@ class RunFolder:
         self.path = Path(path)
         self.identity = identity
         self.lock = RunLock(self.path)
+        adopt_old_manifest(self.path)
 
     def finished(self) -> dict | None:
         """The manifest of this run when it finished and its files are unchanged."""

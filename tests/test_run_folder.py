@@ -376,3 +376,39 @@ def test_a_resumed_run_s_history_goes_on_from_its_checkpoint(
     assert float(rows[2]["elapsed_s"]) > saved[1]["elapsed_s"]
     # The 12 candidates before, and the cameras the resumed run rendered again after.
     assert int(rows[2]["cameras_rendered"]) > 12
+
+
+def test_a_run_finished_by_the_previous_version_resumes_and_finishes_as_before(
+        tmp_path, write_cell, cell_yaml):
+    import hashlib
+
+    path = write_cell(cell_yaml())
+    identity = run_identity(path, {"population": 10})
+    run = tmp_path / "run"
+    # As the previous version left it: a checkpoint, the results, and .finished.json
+    # (the identity and each file's SHA-256, written last) as its only manifest.
+    with RunLock(run):
+        algorithm = algorithm_for("nsga2", 3)
+        algorithm.next()
+        save_checkpoint(run, algorithm, [{"generation": 1}], identity)
+    for name, data in RESULTS.items():
+        (run / name).parent.mkdir(exist_ok=True)
+        (run / name).write_bytes(data if isinstance(data, bytes) else data.encode())
+    (run / ".finished.json").write_text(json.dumps({"identity": identity, "files": {
+        name: hashlib.sha256((run / name).read_bytes()).hexdigest() for name in RESULTS}}))
+    (run / "notes.txt").write_text("mine\n")
+    folder = RunFolder(run, identity)
+    with folder.lock:
+        assert folder.start(resume=True).generations_done == 1
+        assert folder.finished()["files"].keys() == RESULTS.keys()
+        assert folder.changed_since_finished() == []
+        folder.check_writable()  # its results are ours, not a user's
+        fewer = {name: data for name, data in RESULTS.items() if name != "solutions/001.yaml"}
+        folder.publish(fewer)
+    assert sorted(p.name for p in (run / "solutions").iterdir()) == ["000.yaml"]
+    assert not (run / ".finished.json").exists() and folder.finished() is not None
+    assert (run / "notes.txt").read_text() == "mine\n"
+    # A result file changed since is still not ours.
+    (run / "pareto.png").write_bytes(b"changed")
+    with pytest.raises(InputError, match="holds pareto.png, not written by"):
+        RunFolder(run, identity).check_writable()
