@@ -15,6 +15,7 @@ the limits and free of self-collision.
 import contextlib
 import dataclasses
 import json
+import os
 import re
 import shutil
 import tempfile
@@ -298,7 +299,8 @@ def _staging_folder(out):
 
 
 def _check_out_folder(out, name):
-    """Refuses a folder that holds anything but an earlier import of the same name."""
+    """Refuses a folder that holds anything but an earlier import of the same name
+    (which the import replaces): a user's file beside it is never deleted."""
     if not out.exists():
         return
     if not out.is_dir():
@@ -308,6 +310,35 @@ def _check_out_folder(out, name):
                                    in earlier.read_text()):
         raise InputError("--out", None, f"'{out}' holds other files: give an empty or new "
                          "folder (or that of an earlier import of the same robot)")
+    ours = _earlier_import_files(out, name)
+    for folder, subfolders, files in os.walk(out):
+        for entry in sorted(files + [d for d in subfolders if Path(folder, d).is_symlink()]):
+            path = Path(folder, entry)
+            if path.is_symlink() or path.resolve() not in ours:
+                raise InputError("--out", None, f"'{out}' holds '{path.relative_to(out)}', "
+                                 f"which the earlier import of '{name}' did not write (the "
+                                 "import replaces the whole folder): move it away, or give "
+                                 "another folder")
+
+
+def _earlier_import_files(out, name) -> set[Path]:
+    """The files (resolved) an earlier import of ``name`` wrote into ``out``: its
+    package.xml, its model and the files that model names."""
+    files = {out / "package.xml"}
+    for model in (out / f"{name}.urdf", out / f"{name}.xml"):
+        if not model.is_file():
+            continue
+        files.add(model)
+        try:
+            if is_mjcf(model):
+                files.update(path for _, path in read_mjcf(model).assets)
+            else:
+                package_map = make_package_map([out / "package.xml"])
+                files.update(r.path for r in mesh_references(parse_model(model).getroot(),
+                                                             model, package_map))
+        except InputError:  # a broken earlier model: the files it names are not known
+            pass
+    return {path.resolve() for path in files}
 
 
 def _mesh_target(reference, mesh_format, taken):

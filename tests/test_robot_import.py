@@ -366,3 +366,21 @@ def test_a_failed_import_leaves_an_earlier_one_as_it_was(tmp_path, capsys):
     assert main(["import-robot", str(tmp_path / "vendor_arm.urdf"), "--out",
                  str(tmp_path / "new" / "arm")]) == 2
     assert not (tmp_path / "new").exists()
+
+
+@pytest.mark.parametrize("mine", ["notes.txt", "meshes/visual/my_gripper.stl"])
+def test_an_earlier_import_s_folder_holding_a_user_s_file_is_refused_and_kept(tmp_path, capsys,
+                                                                             mine):
+    (tmp_path / "vendor_arm.urdf").write_text(VENDOR_ARM)
+    out = tmp_path / "arm"
+    assert main(["import-robot", str(tmp_path / "vendor_arm.urdf"), "--out", str(out)]) == 0
+    assert main(["import-robot", str(tmp_path / "vendor_arm.urdf"), "--out", str(out)]) == 0
+    (out / mine).parent.mkdir(parents=True, exist_ok=True)
+    (out / mine).write_text("mine\n")
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    capsys.readouterr()
+    assert main(["import-robot", str(tmp_path / "vendor_arm.urdf"), "--out", str(out)]) == 2
+    assert f"'{out}' holds '{mine}', which the earlier import of 'vendor_arm' did not write" \
+        in capsys.readouterr().err
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["arm", "vendor_arm.urdf"]
