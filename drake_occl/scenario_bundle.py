@@ -28,6 +28,7 @@ import tarfile
 import tempfile
 from pathlib import Path
 
+from drake_occl.mjcf_models import is_mjcf, read_mjcf
 from drake_occl.model_meshes import mesh_references, parse_model
 from drake_occl.model_packages import make_package_map, resolve_model_url
 from drake_occl.scenario import Scenario, load_scenario, tag_joint_name_poses
@@ -35,7 +36,7 @@ from drake_occl.yaml_files import load_typed
 
 # Where workers unpack bundles; by default <temp>/drake-occl-bundles.
 BUNDLES_ENV = "DRAKE_OCCL_BUNDLES"
-_MODEL_SUFFIXES = (".sdf", ".urdf", ".xml")
+_MODEL_SUFFIXES = (".sdf", ".urdf")
 _COMPLETE = ".complete"
 # The bundles this process has unpacked: digest -> scenario path.
 _UNPACKED = {}
@@ -44,8 +45,8 @@ _UNPACKED = {}
 def scenario_files(path) -> list[Path]:
     """The scenario file and every local file it references, absolute and sorted:
     its ``package_xmls``, the files of its directives and the meshes those models
-    name. Raises InputError naming the file and field of a reference that does
-    not resolve."""
+    name (of an MJCF model: its ``<include>`` files and every asset file). Raises
+    InputError naming the file and field of a reference that does not resolve."""
     path = Path(path).resolve()
     scenario = load_typed(path, Scenario, prepare=tag_joint_name_poses)
     folder = path.parent
@@ -62,7 +63,10 @@ def scenario_files(path) -> list[Path]:
             local = resolve_model_url(item.file, folder, path, f"directives[{i}].{kind}.file",
                                       xmls, package_paths)
             files.add(local)
-            if kind == "add_model" and local.suffix.lower() in _MODEL_SUFFIXES:
+            if kind == "add_model" and is_mjcf(local):
+                model = read_mjcf(local)
+                files.update([*model.sources, *(asset for _, asset in model.assets)])
+            elif kind == "add_model" and local.suffix.lower() in _MODEL_SUFFIXES:
                 root = parse_model(local).getroot()
                 files.update(ref.path.resolve()
                              for ref in mesh_references(root, local, package_map))

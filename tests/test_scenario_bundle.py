@@ -106,3 +106,21 @@ def test_package_paths_travel_with_the_bundle(tmp_path, cell_yaml, monkeypatch):
     loaded = pickle.loads(sent).load(root=tmp_path / "bundles")
     assert loaded.package_paths["cell_parts"].startswith(str(tmp_path / "bundles"))
     assert build_cell_diagram(loaded, []).plant.HasModelInstanceNamed("crate")
+
+
+def test_an_mjcf_model_travels_with_its_includes_and_meshes(tmp_path, cell_yaml, monkeypatch):
+    from tests.test_mjcf_models import write_arm
+
+    arm = write_arm(tmp_path / "cell" / "arm")
+    scenario = tmp_path / "cell" / "cell.yaml"
+    scenario.write_text(cell_yaml(directives="""
+  - add_model: {name: robot, file: arm/arm.xml}
+  - add_weld: {parent: world, child: robot::base, X_PC: {translation: [1, 1, 0]}}"""))
+    assert {arm, arm.parent / "parts.xml", arm.parent / "assets" / "base.stl",
+            arm.parent / "assets" / "column.obj"} <= set(scenario_files(scenario))
+    sent = pickle.dumps(bundle_scenario(scenario))
+    (tmp_path / "cell").rename(tmp_path / "cell_gone")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("DRAKE_OCCL_CACHE", str(tmp_path / "worker_cache"))  # another machine
+    loaded = pickle.loads(sent).load(root=tmp_path / "bundles")
+    assert build_cell_diagram(loaded, []).plant.HasModelInstanceNamed("robot")
