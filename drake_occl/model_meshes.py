@@ -33,7 +33,8 @@ from drake_occl.mesh_conversion import (
     DRAKE_MESH_SUFFIXES,
     MESH_SUFFIXES,
     convert_mesh,
-    load_mesh,
+    load_parts,
+    merged_mesh,
     save_mesh,
 )
 from drake_occl.model_packages import enclosing_package_xmls, make_package_map, with_remedy
@@ -236,9 +237,10 @@ def _parse_normalized(path):
 
 
 def _drake_ready_mesh_model(url, local_path, unit, name) -> str:
-    """A mesh file as a model: an OBJ in metres, cached by content and unit (the
-    stated one or ``guess``). An OBJ already in metres is used as it is (an empty
-    ``in_metres`` file in the cache remembers the guess)."""
+    """A mesh file as a model: an OBJ in metres with its material colours (an
+    ``.mtl`` beside it), cached by content and unit (the stated one or ``guess``).
+    An OBJ already in metres is used as it is (an empty ``in_metres`` file in the
+    cache remembers the guess)."""
     suffix = local_path.suffix.lower()
     if suffix not in UNITLESS_MESH_SUFFIXES:
         if suffix in DRAKE_MESH_SUFFIXES:
@@ -251,13 +253,15 @@ def _drake_ready_mesh_model(url, local_path, unit, name) -> str:
         return "file://" + str(target)
     if in_metres.is_file():
         return url
-    mesh = load_mesh(local_path)
-    scale = MESH_UNITS[unit] if unit else _guessed_scale(local_path, name, mesh.extents)
+    parts = load_parts(local_path)  # one per material colour, kept
+    scale = MESH_UNITS[unit] if unit else _guessed_scale(local_path, name,
+                                                         merged_mesh(parts).extents)
     if scale == 1.0 and suffix in DRAKE_MESH_SUFFIXES:
         write_atomic(in_metres, "")
         return url
-    mesh.vertices = mesh.vertices * scale
-    save_mesh(mesh, target)
+    for part in parts:
+        part.mesh.vertices = part.mesh.vertices * scale
+    save_mesh(parts, target)
     _say_converted(local_path, 1, folder)
     return "file://" + str(target)
 

@@ -402,3 +402,27 @@ def test_an_imported_urdf_keeps_its_own_filters_and_a_jointless_one_its_file(loa
         """)
     assert [d.add_model.file for d in scenario.directives if d.add_model] == \
         ["package://knot/knot.urdf", f"file://{tmp_path / 'fixed.urdf'}"]
+
+
+def test_a_mesh_model_keeps_its_material_colours_when_converted_or_scaled(load_cell, tmp_path):
+    from drake_occl.mesh_conversion import convert_mesh, load_parts
+    from tests.test_mesh_conversion import collada_of_boxes
+
+    red, blue = (0.8, 0.1, 0.1), (0.1, 0.2, 0.9)
+    (tmp_path / "table.dae").write_text(collada_of_boxes(
+        [("top", [0.8, 0.6, 0.05], [0, 0, 0.725], red), ("leg", [0.05, 0.05, 0.7],
+                                                           [0, 0, 0.35], blue)]))
+    # The same table exported from CAD in millimetres as OBJ + MTL.
+    (tmp_path / "mm.dae").write_text(collada_of_boxes(
+        [("top", [800, 600, 50], [0, 0, 725], red), ("leg", [50, 50, 700], [0, 0, 350], blue)]))
+    convert_mesh(tmp_path / "mm.dae", tmp_path / "table_mm.obj")
+    scenario = load_cell("""
+        directives:
+          - add_model: {name: table, file: table.dae}
+          - add_model: {name: table_mm, file: table_mm.obj}
+        """)
+    for directive in scenario.directives:
+        copy = directive.add_model.file[len("file://"):]
+        parts = load_parts(copy)
+        assert [[*p.color[:3], p.mesh.bounds[1][2]] for p in parts] == [  # sorted by colour
+            pytest.approx([*blue, 0.7], abs=3e-3), pytest.approx([*red, 0.75], abs=3e-3)], copy
