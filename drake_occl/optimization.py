@@ -644,15 +644,16 @@ def run_minimum_cameras(settings, target_pct, max_cameras, progress=print):
 
 def _check_reachable(session, scenario, settings, target_pct, progress):
     """Refuses a target below what every candidate camera of the run together
-    reaches (space inside solids, or hidden from the whole placement area, is never
-    covered), before the first count: its library is rendered once, for all counts."""
+    reaches in any scenario, that of ``--single`` or not (space inside solids, or
+    hidden from the whole placement area, is never covered), before the first count:
+    its library is rendered once, for all counts."""
     config = _resolved_config(dataclasses.replace(settings, cameras=1), scenario)
     problem = CameraPlacementProblem(session.evaluator, 1,
                                      [settings.single] if settings.single else None)
     candidates = candidate_cameras(problem, config["candidates"], config["seed"])
     union = layout_from_vector(problem.placement, candidates.ravel())
     session.evaluator.library.ensure(union.cameras)
-    uncovered, _ = problem.layout_figures(union, problem.objective_names)
+    uncovered, _ = problem.layout_figures(union)  # every scenario, as "reached" counts them
     worst = max(uncovered, key=uncovered.get)
     progress(f"all {len(candidates)} candidate cameras together leave "
              + ", ".join(f"{name} {pct:.3f} %" for name, pct in uncovered.items())

@@ -343,3 +343,21 @@ def test_budgets_scale_with_the_run_and_given_ones_win(write_cell, optimization_
     assert len(generations) == 2 and all("(all stages)" in line for line in generations)
     assert "remaining ~0:00:00" in [line for line in lines if line.startswith("refined")][-1]
     assert pareto["visibility_library"]["misses"] <= 24 + 2 + 30 + 10 + 8  # a batch over
+
+
+def test_the_target_floor_counts_every_scenario_with_single(small_cell, tmp_path, capsys):
+    # "reached" asks every scenario to be at or below the target, --single or not.
+    quick = ["--population", "4", "--generations", "2", "--candidates", "6",
+             "--densify-cameras", "0", "--refine-cameras", "0"]
+    assert main(["optimize", str(small_cell), "--out", str(tmp_path / "all"),
+                 "--target-uncovered", "0.0001", *quick]) == 2
+    floors = {name: float(pct) for name, pct in re.findall(
+        r"(ready|moving) ([0-9.]+) %", capsys.readouterr().err.split("together leave ")[1])}
+    low, high = sorted(floors, key=floors.get)
+    assert floors[low] < floors[high]
+    target = f"{(floors[low] + floors[high]) / 2:.4f}"
+    out = tmp_path / "single"
+    assert main(["optimize", str(small_cell), "--out", str(out), "--single", low,
+                 "--target-uncovered", target, *quick]) == 2
+    assert f"of '{high}' uncovered" in capsys.readouterr().err
+    assert not list(out.glob("cameras_*"))
