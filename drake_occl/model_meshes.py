@@ -136,7 +136,8 @@ def mesh_references(root, model_path, package_map, scenario_folder=None) -> list
 
 
 def drake_ready_model(url, local_path, package_xmls=(), *, package_paths=None,
-                      scenario_folder=None, mesh_unit=None, mesh_name=None) -> str:
+                      scenario_folder=None, mesh_unit=None, mesh_name=None,
+                      mesh_units_in="the scenario") -> str:
     """The URL of a model Drake can render and collide: ``url`` itself when its
     meshes are all OBJ or glTF, it needs no normalization and no self-collision
     filters (an SDF, a URDF without moving joints or imported by import-robot), and a
@@ -145,13 +146,16 @@ def drake_ready_model(url, local_path, package_xmls=(), *, package_paths=None,
 
     ``local_path``: the file ``url`` names; ``package_xmls``, ``package_paths``: the
     scenario's (absolute), ``scenario_folder``: its folder. For a mesh file as a
-    model, ``mesh_unit`` is its unit (a MESH_UNITS name; None: guessed) and
-    ``mesh_name`` how the scenario names it. Errors name the model or mesh file.
+    model, ``mesh_unit`` is its unit (a MESH_UNITS name; None: guessed),
+    ``mesh_name`` how the file naming it writes it and ``mesh_units_in`` that file
+    (the scenario, or the plan of an intruder), where the unit can be stated.
+    Errors name the model or mesh file.
     """
     local_path = Path(local_path)
     suffix = local_path.suffix.lower()
     if suffix in MESH_SUFFIXES:
-        return _drake_ready_mesh_model(url, local_path, mesh_unit, mesh_name or local_path.name)
+        return _drake_ready_mesh_model(url, local_path, mesh_unit, mesh_name or local_path.name,
+                                       mesh_units_in)
     if suffix == ".xml":
         return "file://" + str(_drake_ready_mjcf(local_path))
     check_not_xacro(local_path)  # a .urdf.xacro: say to run xacro
@@ -227,6 +231,32 @@ def _write_with_filters(tree, target, base, source, add_filters):
           f"{DIRECT_SAMPLES} sampled poses; import-robot samples {SAMPLES})", file=sys.stderr)
 
 
+def stated_mesh_unit(mesh_units, file, local, source):
+    """The unit a ``mesh_units`` map ({model file as written: unit}) of the file
+    ``source`` states for the model ``file`` resolved to ``local`` (None: none
+    stated); checked to be a MESH_UNITS name given to a mesh without a unit."""
+    unit = mesh_units.get(file)
+    if unit is None:
+        return None
+    field = f"mesh_units.{file}"
+    if unit not in MESH_UNITS:
+        raise InputError(source, field, f"expected one of {list(MESH_UNITS)}, got '{unit}'")
+    if Path(local).suffix.lower() not in UNITLESS_MESH_SUFFIXES:
+        raise InputError(source, field, f"only a mesh file without a unit of its own "
+                         f"({', '.join(UNITLESS_MESH_SUFFIXES)}) takes one; "
+                         f"'{Path(local).name}' states its unit or is no mesh")
+    return unit
+
+
+def check_mesh_units(mesh_units, written, source):
+    """Each ``mesh_units`` key of the file ``source`` is a model file as written
+    there (``written``: those files)."""
+    for file in mesh_units:
+        if file not in written:
+            raise InputError(source, f"mesh_units.{file}", "names no model: expected "
+                             f"a model's file as written, one of {sorted(written)}")
+
+
 def _parse_normalized(path):
     """(XML tree, notes): a URDF normalized for Drake (drake_occl.urdf_normalization)
     with one line per change; an SDF as it is."""
@@ -236,7 +266,7 @@ def _parse_normalized(path):
     return tree, normalize_urdf(tree.getroot(), path)
 
 
-def _drake_ready_mesh_model(url, local_path, unit, name) -> str:
+def _drake_ready_mesh_model(url, local_path, unit, name, units_in) -> str:
     """A mesh file as a model: an OBJ in metres with its material colours (an
     ``.mtl`` beside it), cached by content and unit (the stated one or ``guess``).
     An OBJ already in metres is used as it is (an empty ``in_metres`` file in the
@@ -255,7 +285,7 @@ def _drake_ready_mesh_model(url, local_path, unit, name) -> str:
         return url
     parts = load_parts(local_path)  # one per material colour, kept
     scale = MESH_UNITS[unit] if unit else _guessed_scale(local_path, name,
-                                                         merged_mesh(parts).extents)
+                                                         merged_mesh(parts).extents, units_in)
     if scale == 1.0 and suffix in DRAKE_MESH_SUFFIXES:
         write_atomic(in_metres, "")
         return url
@@ -266,14 +296,14 @@ def _drake_ready_mesh_model(url, local_path, unit, name) -> str:
     return "file://" + str(target)
 
 
-def _guessed_scale(path, name, extents) -> float:
+def _guessed_scale(path, name, extents, units_in) -> float:
     """Metres per unit of a mesh model whose file states none: 1, or 0.001 (and a
     line saying so) when its (3,) ``extents`` read in metres exceed MAX_CELL_EXTENT."""
     if max(extents) <= MAX_CELL_EXTENT:
         return 1.0
     size = " x ".join(f"{e:.4g}" for e in extents)
     print(f"drake-occl: {path} measures {size} units, too large for a cell in metres: read "
-          f"as millimetres (state its unit in the scenario: 'mesh_units: {{{name}: mm}}', "
+          f"as millimetres (state its unit in {units_in}: 'mesh_units: {{{name}: mm}}', "
           f"or m, cm, in)", file=sys.stderr)
     return MESH_UNITS["mm"]
 

@@ -17,6 +17,7 @@ intruders:
   - name: worker
     model: package://drake_occl_models/person.sdf
     waypoints: [{time: 2.0, xy: [4.5, 1.7]}, {time: 4.0, xy: [2.6, 1.7]}]
+mesh_units: {forklift.stl: mm}   # an intruder mesh's unit, as a scenario's mesh_units
 ```
 """
 
@@ -31,7 +32,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_occl import validation
 from drake_occl.errors import InputError
-from drake_occl.model_meshes import drake_ready_model
+from drake_occl.model_meshes import check_mesh_units, drake_ready_model, stated_mesh_unit
 from drake_occl.model_packages import add_model_packages, model_file_url, resolve_model_url
 from drake_occl.path_guard import GuardedMotion
 from drake_occl.poses import PoseResolver, robot_names
@@ -77,6 +78,7 @@ class Plan:
     duration: float | None = None
     robots: dict[str, RobotPlan] = dataclasses.field(default_factory=dict)
     intruders: list[Intruder] = dataclasses.field(default_factory=list)
+    mesh_units: dict[str, str] = dataclasses.field(default_factory=dict)
 
     def end_time(self) -> float:
         """Where a run of the plan ends [s]: ``duration``, else the last event + 1 s."""
@@ -118,6 +120,7 @@ def load_plan(path) -> Plan:
                               at_most=MAX_TIME)
             if not isinstance(motion.to, str):
                 validation.vector(path, f"{where}.to", motion.to, len(motion.to))
+    check_mesh_units(plan.mesh_units, {intruder.model for intruder in plan.intruders}, path)
     for i, intruder in enumerate(plan.intruders):
         field = f"intruders[{i}]"
         if not intruder.name:
@@ -134,7 +137,10 @@ def load_plan(path) -> Plan:
                              f"expected waypoints at increasing times, got {times}")
         url = model_file_url(intruder.model, path.parent, path, f"{field}.model")
         local = resolve_model_url(url, path.parent, path, f"{field}.model")
-        intruder.model = drake_ready_model(url, local)  # STL or DAE meshes converted (cached)
+        unit = stated_mesh_unit(plan.mesh_units, intruder.model, local, path)
+        # STL or DAE meshes converted, a mesh model scaled to metres (cached)
+        intruder.model = drake_ready_model(url, local, mesh_unit=unit, mesh_name=intruder.model,
+                                           mesh_units_in="the plan")
         _check_model_parses(intruder.model, path, f"{field}.model")
     return plan
 

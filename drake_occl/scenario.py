@@ -20,7 +20,7 @@ from pydrake.systems.sensors import CameraConfig
 from drake_occl import validation
 from drake_occl.errors import InputError
 from drake_occl.layout import PITCH_RANGE_DEG
-from drake_occl.model_meshes import MESH_UNITS, UNITLESS_MESH_SUFFIXES, drake_ready_model
+from drake_occl.model_meshes import check_mesh_units, drake_ready_model, stated_mesh_unit
 from drake_occl.model_packages import model_file_url, package_xml_name, resolve_model_url
 from drake_occl.voxel_grid import DEFAULT_MAX_VOXELS, check_voxel_budget
 from drake_occl.yaml_files import load_typed, load_typed_data, one_line
@@ -212,7 +212,8 @@ def load_scenario(*, filename=None, data=None, defaults=None, voxel_size=None,
                                    prepare=tag_joint_name_poses)
         written |= _resolve_model_files(scenario, Path.cwd(), source)
     scenario.source = source
-    _check_mesh_units(scenario, written | set(defaults.mesh_units if defaults else ()))
+    check_mesh_units(scenario.mesh_units, written | set(defaults.mesh_units if defaults else ()),
+                     scenario.source)
     if voxel_size is not None:
         scenario.workspace.voxel_size = voxel_size
     _check(scenario, max_voxels)
@@ -285,35 +286,11 @@ def _resolve_model_files(scenario, folder, source) -> set[str]:
                 url = model_file_url(item.file, folder, source, field, **packages)
                 if kind == "add_model":
                     local = resolve_model_url(url, folder, source, field, **packages)
-                    unit = _mesh_unit(scenario, item.file, local, source)
+                    unit = stated_mesh_unit(scenario.mesh_units, item.file, local, source)
                     url = drake_ready_model(url, local, scenario_folder=folder, mesh_unit=unit,
                                             mesh_name=item.file, **packages)
                 item.file = url
     return written
-
-
-def _mesh_unit(scenario, file, local, source):
-    """The unit ``mesh_units`` states for a model ``file:`` (None: none stated)."""
-    unit = scenario.mesh_units.get(file)
-    if unit is None:
-        return None
-    field = f"mesh_units.{file}"
-    if unit not in MESH_UNITS:
-        raise InputError(source, field, f"expected one of {list(MESH_UNITS)}, got '{unit}'")
-    if local.suffix.lower() not in UNITLESS_MESH_SUFFIXES:
-        raise InputError(source, field, f"only a mesh file without a unit of its own "
-                         f"({', '.join(UNITLESS_MESH_SUFFIXES)}) takes one; "
-                         f"'{local.name}' states its unit or is no mesh")
-    return unit
-
-
-def _check_mesh_units(scenario, written):
-    """Each ``mesh_units`` key is some directive's ``file:`` as written (``written``:
-    those of the layers loaded now, and the defaults' keys, checked before)."""
-    for file in scenario.mesh_units:
-        if file not in written:
-            raise InputError(scenario.source, f"mesh_units.{file}", "names no model: expected "
-                             f"a directive's file: as written, one of {sorted(written)}")
 
 
 def _check(scenario, max_voxels):

@@ -191,6 +191,27 @@ def test_an_intruder_given_as_stl_is_converted(tmp_path):
     assert trimesh.load(model[len("file://"):]).bounds[1][2] == pytest.approx(1.75)
 
 
+def test_an_intruder_mesh_in_millimetres_takes_its_unit_from_the_plan(tmp_path, capsys):
+    from drake_occl.plan import load_plan
+    worker = trimesh.creation.cylinder(radius=250, height=1750)  # CAD's millimetres
+    worker.apply_translation([0, 0, 875])
+    worker.export(str(tmp_path / "worker.stl"))
+    intruders = "intruders: [{name: w, model: worker.stl, waypoints: [{time: 0, xy: [0, 0]}]}]\n"
+    (tmp_path / "plan.yaml").write_text(intruders)
+    guessed = load_plan(tmp_path / "plan.yaml").intruders[0].model
+    assert "state its unit in the plan: 'mesh_units: {worker.stl: mm}'" in capsys.readouterr().err
+    assert trimesh.load(guessed[len("file://"):]).bounds[1][2] == pytest.approx(1.75)
+    (tmp_path / "plan.yaml").write_text(intruders + "mesh_units: {worker.stl: mm}\n")
+    stated = load_plan(tmp_path / "plan.yaml").intruders[0].model
+    assert "millimetres" not in capsys.readouterr().err
+    assert stated != guessed  # the stated unit is part of the cache key
+    assert trimesh.load(stated[len("file://"):]).bounds[1][2] == pytest.approx(1.75)
+    (tmp_path / "plan.yaml").write_text(intruders + "mesh_units: {wroker.stl: mm}\n")
+    with pytest.raises(InputError, match=r"plan.yaml: mesh_units.wroker.stl: names no model: "
+                       r"expected a model's file as written, one of \['worker.stl'\]"):
+        load_plan(tmp_path / "plan.yaml")
+
+
 def test_a_vendor_urdf_used_directly_is_normalized_and_welded_by_the_scenario(load_cell,
                                                                                 tmp_path, capsys):
     (tmp_path / "vendor_arm.urdf").write_text(VENDOR_ARM)
