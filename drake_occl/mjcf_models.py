@@ -90,7 +90,9 @@ def make_drake_ready(model, folder, max_triangles=None, copy_assets=True) -> Dra
     Every mesh other than an OBJ with normals is converted to one (decimated to
     ``max_triangles`` when given: in MJCF a mesh may serve both roles, so every
     mesh counts), without colours: MuJoCo draws the model's; an OBJ's ``mtllib``
-    is dropped for the same reason. Other files are copied into ``folder`` when
+    is dropped for the same reason. Converted meshes go to ``folder/meshes/NNN/``
+    (named relative to the model file); other files (textures, OBJ kept) are copied
+    into ``folder/meshes``, ``textures``, ``skins`` or ``hfields`` when
     ``copy_assets`` (a package), else named by absolute path (a cache entry).
     """
     folder = Path(folder)
@@ -109,7 +111,7 @@ def make_drake_ready(model, folder, max_triangles=None, copy_assets=True) -> Dra
         if element.tag == "mesh" and element.get("name") is None:
             element.set("name", Path(element.get("file")).stem)  # MuJoCo's default name
         if path not in written:
-            reason = _conversion_reason(element, path, max_triangles)
+            reason = _conversion_reason(element, path, max_triangles, model.path)
             target = f"meshes/{len(written):03d}/{path.stem}.obj"
             if reason:
                 converted[reason] = converted.get(reason, 0) + 1
@@ -185,14 +187,16 @@ def _asset_files(root, path):
     return assets
 
 
-def _conversion_reason(element, path, max_triangles):
-    """Why a mesh file must be converted ('' when it is fine as it is)."""
+def _conversion_reason(element, path, max_triangles, model_path):
+    """Why a mesh file must be converted ('' when it is fine as it is); an error
+    names the MJCF file ``model_path`` and the element."""
     if element.tag != "mesh":
         return ""
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
-        raise InputError(path, None, f"unsupported mesh format '{path.suffix}' (supported: "
-                         f"{', '.join(MESH_SUFFIXES)})")
+        raise InputError(model_path, f"<mesh file='{element.get('file')}'>", f"unsupported mesh "
+                         f"format '{path.suffix}' of '{path}' (supported: "
+                         f"{', '.join(MESH_SUFFIXES)}): convert it to one of them")
     if suffix != ".obj":
         return f"{suffix[1:].upper()} converted to OBJ (Drake's MuJoCo parser takes OBJ only)"
     with open(path, "rb") as file:

@@ -71,6 +71,9 @@ def _check_joints(root, path):
         for end in ("parent", "child"):
             element = joint.find(end)
             link = element.get("link") if element is not None else None
+            if link is None:
+                raise InputError(path, f"joint '{name}'", f"has no <{end} link=\"...\"/>: every "
+                                 "joint names its parent and child link")
             if link not in links:
                 raise InputError(path, f"joint '{name}'", f"its {end} link '{link}' is not a "
                                  f"<link> of the file: name one of the {len(links)} links")

@@ -190,6 +190,15 @@ def test_a_missing_mesh_names_the_asset(tmp_path):
         read_mjcf(arm)
 
 
+def test_an_unsupported_mesh_format_names_the_mjcf_file_and_the_element(tmp_path):
+    arm = write_arm(tmp_path)
+    (tmp_path / "assets" / "column.3ds").write_bytes(b"MM")
+    (tmp_path / "parts.xml").write_text(PARTS_XML.replace("column.obj", "column.3ds"))
+    with pytest.raises(InputError, match=r"arm.xml: <mesh file='column.3ds'>: unsupported mesh "
+                       r"format '.3ds' of '.*assets/column.3ds' \(supported: .*\): convert"):
+        make_drake_ready(read_mjcf(arm), tmp_path / "out")
+
+
 def test_an_obj_s_own_materials_yield_to_the_model_s_colours(tmp_path):
     # MuJoCo ignores an OBJ's .mtl; Drake would draw it over the geom's rgba.
     box = trimesh.creation.box([0.1, 0.1, 0.1])

@@ -325,6 +325,9 @@ TWO_LINKS = f"""<robot name="r"><link name="a">{INERTIAL}</link><link name="b">{
     (TWO_LINKS.format(limit=LIMIT, more='<joint name="j2" type="fixed"><parent link="b"/>'
                       '<child link="d"/></joint>'),
      "joint 'j2': its child link 'd' is not a <link> of the file"),
+    (TWO_LINKS.format(limit=LIMIT, more='<joint name="j2" type="fixed"><parent link="b"/>'
+                      '</joint>'),
+     "joint 'j2': has no <child link=\"...\"/>: every joint names its parent and child link"),
     ('<robot name="$(arg name)" xmlns:xacro="http://wiki.ros.org/xacro"><xacro:include '
      'filename="a.xacro"/></robot>', "holds xacro source ('$(arg name)'): run xacro "
      "first: `xacro robot.urdf > robot.urdf` (pip install xacro)"),
