@@ -168,7 +168,9 @@ def drake_ready_model(url, local_path, package_xmls=(), *, package_paths=None,
     filtered = _needs_urdf_filters(tree.getroot())
     if not notes and not filtered and not any(r.needs_conversion for r in references):
         return url
-    key = _content_key([local_path, *(r.path for r in references)])
+    # The copy names the meshes it keeps by absolute path: their places are part of the key.
+    key = _content_key([local_path, *(r.path for r in references)],
+                       *(str(r.path) for r in references))
     target = cache_dir() / key / local_path.name
     if not target.is_file():
         folder = target.parent
@@ -317,7 +319,8 @@ def _drake_ready_mjcf(path):
     )
 
     model = read_mjcf(path)
-    target = cache_dir() / _content_key([*model.sources, *(p for _, p in model.assets)]) \
+    assets = [asset for _, asset in model.assets]  # named by absolute path where kept
+    target = cache_dir() / _content_key([*model.sources, *assets], *map(str, assets)) \
         / path.name
     if not target.is_file():
         ready = make_drake_ready(model, target.parent, copy_assets=False)

@@ -447,3 +447,29 @@ def test_a_mesh_model_keeps_its_material_colours_when_converted_or_scaled(load_c
         parts = load_parts(copy)
         assert [[*p.color[:3], p.mesh.bounds[1][2]] for p in parts] == [  # sorted by colour
             pytest.approx([*blue, 0.7], abs=3e-3), pytest.approx([*red, 0.75], abs=3e-3)], copy
+
+
+def test_a_robot_folder_moved_after_its_first_load_still_loads(write_cell, tmp_path):
+    from tests.test_robot_import import ALWAYS_URDF
+    from tests.test_scenario_bundle import CUBE_OBJ
+
+    # The cached copy names the OBJ it keeps by absolute path: a moved folder is
+    # another cache entry, not a copy pointing where the mesh was.
+    first = tmp_path / "first"
+    first.mkdir()
+    (first / "cube.obj").write_text(CUBE_OBJ)
+    (first / "knot.urdf").write_text(ALWAYS_URDF.replace(
+        '<box size="0.1 0.1 0.1"/>\n    </geometry></visual>',
+        '<mesh filename="cube.obj"/>\n    </geometry></visual>', 1))
+    cell = write_cell("""
+        directives:
+          - add_model: {name: knot, file: first/knot.urdf}
+          - add_weld: {parent: world, child: knot::link_a, X_PC: {translation: [0, 0, 0.5]}}
+        """)
+    copy = load_scenario(filename=cell).directives[0].add_model.file
+    assert f"file://{first / 'cube.obj'}" in Path(copy[len("file://"):]).read_text()
+    first.rename(tmp_path / "moved")
+    cell.write_text(cell.read_text().replace("first/", "moved/"))
+    scenario = load_scenario(filename=cell)
+    assert scenario.directives[0].add_model.file != copy
+    assert build_cell_diagram(scenario, []).plant.HasModelInstanceNamed("knot")
