@@ -191,6 +191,27 @@ def test_an_intruder_given_as_stl_is_converted(tmp_path):
     assert trimesh.load(model[len("file://"):]).bounds[1][2] == pytest.approx(1.75)
 
 
+def test_an_intruder_mesh_in_millimetres_takes_its_unit_from_the_plan(tmp_path, capsys):
+    from drake_occl.plan import load_plan
+    worker = trimesh.creation.cylinder(radius=250, height=1750)  # CAD's millimetres
+    worker.apply_translation([0, 0, 875])
+    worker.export(str(tmp_path / "worker.stl"))
+    intruders = "intruders: [{name: w, model: worker.stl, waypoints: [{time: 0, xy: [0, 0]}]}]\n"
+    (tmp_path / "plan.yaml").write_text(intruders)
+    guessed = load_plan(tmp_path / "plan.yaml").intruders[0].model
+    assert "state its unit in the plan: 'mesh_units: {worker.stl: mm}'" in capsys.readouterr().err
+    assert trimesh.load(guessed[len("file://"):]).bounds[1][2] == pytest.approx(1.75)
+    (tmp_path / "plan.yaml").write_text(intruders + "mesh_units: {worker.stl: mm}\n")
+    stated = load_plan(tmp_path / "plan.yaml").intruders[0].model
+    assert "millimetres" not in capsys.readouterr().err
+    assert stated != guessed  # the stated unit is part of the cache key
+    assert trimesh.load(stated[len("file://"):]).bounds[1][2] == pytest.approx(1.75)
+    (tmp_path / "plan.yaml").write_text(intruders + "mesh_units: {wroker.stl: mm}\n")
+    with pytest.raises(InputError, match=r"plan.yaml: mesh_units.wroker.stl: names no model: "
+                       r"expected a model's file as written, one of \['worker.stl'\]"):
+        load_plan(tmp_path / "plan.yaml")
+
+
 def test_a_vendor_urdf_used_directly_is_normalized_and_welded_by_the_scenario(load_cell,
                                                                                 tmp_path, capsys):
     (tmp_path / "vendor_arm.urdf").write_text(VENDOR_ARM)
@@ -203,8 +224,10 @@ def test_a_vendor_urdf_used_directly_is_normalized_and_welded_by_the_scenario(lo
     for note in NORMALIZED:
         assert err.count(f"vendor_arm.urdf: {note}") == 1
     assert (tmp_path / "vendor_arm.urdf").read_text() == VENDOR_ARM
+    # Said once, when its self-collision filters were computed, of the user's file.
+    assert err.count(f"parser warned 2 times about {tmp_path / 'vendor_arm.urdf'}") == 1
     cell = build_cell_diagram(scenario, [])
-    assert f"parser warned 2 times about {tmp_path / 'vendor_arm.urdf'}" in capsys.readouterr().err
+    assert "parser warned" not in capsys.readouterr().err
     plant = cell.plant
     context = plant.CreateDefaultContext()
     assert plant.GetBodyByName("base_link").EvalPoseInWorld(context).translation() == \
@@ -354,3 +377,99 @@ def test_mesh_colours_are_kept_unless_the_urdf_gives_its_own(tmp_path):
     assert sorted(p.name for p in meshes.iterdir()) == ["000_red.mtl", "000_red.obj",
                                                         "001_blue.obj"]
     assert "Kd 0.8 0.102 0.102" in (meshes / "000_red.mtl").read_text()  # 8-bit colours
+
+
+def test_a_urdf_used_directly_gets_the_self_collision_filters_import_robot_writes(
+        load_cell, tmp_path, capsys):
+    from drake_occl.poses import scenario_poses
+    from tests.test_robot_import import ALWAYS_URDF, penetrating_pairs
+
+    # link_a and link_c are spheres at one point whatever the joints: no pose is free
+    # of that contact, unless the pair is filtered.
+    (tmp_path / "knot.urdf").write_text(ALWAYS_URDF)
+    text = """
+        directives:
+          - add_model: {name: knot, file: knot.urdf}
+          - add_weld: {parent: world, child: knot::link_a, X_PC: {translation: [0, 0, 0.5]}}
+        scenarios: [{name: s, random: {count: 3, moving: all, seed: 0}}]
+        """
+    scenario = load_cell(text)
+    copy = scenario.directives[0].add_model.file[len("file://"):]
+    assert f"{tmp_path / 'knot.urdf'}: 1 link pairs filtered from self-collision checks" in \
+        capsys.readouterr().err
+    q = [0.5, 1.0, 0.3]
+    assert ("link_a", "link_c") in penetrating_pairs(tmp_path / "knot.urdf", q=q)
+    assert not penetrating_pairs(copy, q=q)
+    assert len(scenario_poses(build_cell_diagram(scenario, []), scenario)["s"]) == 3
+    assert load_cell(text).directives[0].add_model.file == "file://" + copy
+    assert capsys.readouterr().err == ""  # computed once: the cache is keyed by content
+
+
+def test_an_imported_urdf_keeps_its_own_filters_and_a_jointless_one_its_file(load_cell,
+                                                                              tmp_path):
+    from drake_occl.robot_import import import_robot
+    from tests.test_robot_import import ALWAYS_URDF
+
+    (tmp_path / "knot.urdf").write_text(ALWAYS_URDF)
+    import_robot(tmp_path / "knot.urdf", tmp_path / "knot", samples=50)
+    (tmp_path / "fixed.urdf").write_text(ALWAYS_URDF.replace('type="revolute"', 'type="fixed"'))
+    scenario = load_cell("""
+        package_xmls: [knot/package.xml]
+        directives:
+          - add_model: {name: knot, file: package://knot/knot.urdf}
+          - add_weld: {parent: world, child: knot::link_a}
+          - add_model: {name: fixed, file: fixed.urdf}
+          - add_weld: {parent: world, child: fixed::link_a}
+        """)
+    assert [d.add_model.file for d in scenario.directives if d.add_model] == \
+        ["package://knot/knot.urdf", f"file://{tmp_path / 'fixed.urdf'}"]
+
+
+def test_a_mesh_model_keeps_its_material_colours_when_converted_or_scaled(load_cell, tmp_path):
+    from drake_occl.mesh_conversion import convert_mesh, load_parts
+    from tests.test_mesh_conversion import collada_of_boxes
+
+    red, blue = (0.8, 0.1, 0.1), (0.1, 0.2, 0.9)
+    (tmp_path / "table.dae").write_text(collada_of_boxes(
+        [("top", [0.8, 0.6, 0.05], [0, 0, 0.725], red), ("leg", [0.05, 0.05, 0.7],
+                                                           [0, 0, 0.35], blue)]))
+    # The same table exported from CAD in millimetres as OBJ + MTL.
+    (tmp_path / "mm.dae").write_text(collada_of_boxes(
+        [("top", [800, 600, 50], [0, 0, 725], red), ("leg", [50, 50, 700], [0, 0, 350], blue)]))
+    convert_mesh(tmp_path / "mm.dae", tmp_path / "table_mm.obj")
+    scenario = load_cell("""
+        directives:
+          - add_model: {name: table, file: table.dae}
+          - add_model: {name: table_mm, file: table_mm.obj}
+        """)
+    for directive in scenario.directives:
+        copy = directive.add_model.file[len("file://"):]
+        parts = load_parts(copy)
+        assert [[*p.color[:3], p.mesh.bounds[1][2]] for p in parts] == [  # sorted by colour
+            pytest.approx([*blue, 0.7], abs=3e-3), pytest.approx([*red, 0.75], abs=3e-3)], copy
+
+
+def test_a_robot_folder_moved_after_its_first_load_still_loads(write_cell, tmp_path):
+    from tests.test_robot_import import ALWAYS_URDF
+    from tests.test_scenario_bundle import CUBE_OBJ
+
+    # The cached copy names the OBJ it keeps by absolute path: a moved folder is
+    # another cache entry, not a copy pointing where the mesh was.
+    first = tmp_path / "first"
+    first.mkdir()
+    (first / "cube.obj").write_text(CUBE_OBJ)
+    (first / "knot.urdf").write_text(ALWAYS_URDF.replace(
+        '<box size="0.1 0.1 0.1"/>\n    </geometry></visual>',
+        '<mesh filename="cube.obj"/>\n    </geometry></visual>', 1))
+    cell = write_cell("""
+        directives:
+          - add_model: {name: knot, file: first/knot.urdf}
+          - add_weld: {parent: world, child: knot::link_a, X_PC: {translation: [0, 0, 0.5]}}
+        """)
+    copy = load_scenario(filename=cell).directives[0].add_model.file
+    assert f"file://{first / 'cube.obj'}" in Path(copy[len("file://"):]).read_text()
+    first.rename(tmp_path / "moved")
+    cell.write_text(cell.read_text().replace("first/", "moved/"))
+    scenario = load_scenario(filename=cell)
+    assert scenario.directives[0].add_model.file != copy
+    assert build_cell_diagram(scenario, []).plant.HasModelInstanceNamed("knot")
