@@ -223,14 +223,19 @@ def _write_with_filters(tree, target, base, source, add_filters):
     draft = target.parent / f".unfiltered.{target.name}"
     write_model(tree, draft)
     plant, context, instance, _owners = load_welded(draft, [], base, source)
-    matrix, _ = collision_matrix(plant, context, instance, samples=DIRECT_SAMPLES,
-                                 source=str(source))
+    try:
+        matrix, _ = collision_matrix(plant, context, instance, samples=DIRECT_SAMPLES,
+                                     source=str(source))
+        sampled = f"or in nearly all of {DIRECT_SAMPLES} sampled poses; import-robot samples " \
+            f"{SAMPLES}"
+    except InputError:  # a joint without limits has no random poses: said where they are drawn
+        matrix, _ = collision_matrix(plant, context, instance, samples=0, source=str(source))
+        sampled = "only: a joint without limits cannot be sampled"
     add_filters(tree.getroot(), matrix.pairs())
     write_model(tree, target)
     draft.unlink()
     print(f"drake-occl: {source}: {len(matrix.pairs())} link pairs filtered from self-collision "
-          f"checks (in contact at the zero configuration or in nearly all of "
-          f"{DIRECT_SAMPLES} sampled poses; import-robot samples {SAMPLES})", file=sys.stderr)
+          f"checks (in contact at the zero configuration {sampled})", file=sys.stderr)
 
 
 def stated_mesh_unit(mesh_units, file, local, source):

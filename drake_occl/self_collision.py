@@ -58,6 +58,8 @@ def collision_matrix(plant, plant_context, instance, srdf_pairs=(), samples=SAMP
     plant.SetPositions(plant_context, instance, plant.GetDefaultPositions(instance))
     matrix = CollisionMatrix(default=link_pairs_in_contact(plant, plant_context, query_port),
                              srdf={tuple(sorted(p)) for p in srdf_pairs})
+    if samples == 0:  # the zero configuration's contacts only
+        return matrix, np.zeros((0, plant.num_positions(instance)))
     lo, hi = sampling_limits(plant, instance, source, "joints")
     rng = np.random.default_rng(seed)
     positions = rng.uniform(lo, hi, size=(samples, len(lo)))
