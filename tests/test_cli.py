@@ -151,6 +151,7 @@ def test_outputs_stream_into_a_fifo_and_a_link_elsewhere_is_never_replaced(tmp_p
     assert json.loads(line)["decision"] == "warn"
 
 
+@pytest.mark.slow  # a commission in a subprocess
 def test_ctrl_c_in_commission_ends_in_one_line(write_cell, cell_yaml, tmp_path):
     """SIGINT while commission works (2000 samples take minutes): exit 130 with one
     line, no traceback, and no page published."""

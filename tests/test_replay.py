@@ -364,6 +364,7 @@ def test_frames_far_apart_are_refused_naming_both(files, tmp_path, capsys):
     assert [t["time"] for t in ticks] == [0.0]  # refused before ticking into the gap
 
 
+@pytest.mark.slow  # a replay in a subprocess
 def test_ctrl_c_ends_in_one_line_with_the_decisions_so_far(files, write_cell, tmp_path):
     """SIGINT after the first tick: exit 130, one line on stderr, and the events file
     holds every decision printed before it."""
