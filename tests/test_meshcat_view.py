@@ -62,6 +62,7 @@ def test_inspect_saves_a_static_page_with_voxels_and_frusta(cell, tmp_path):
     assert height > 0.6 and width > 0.4  # the work space framed, not a speck far away
 
 
+@needs_chromium
 @pytest.mark.slow  # two inspect runs
 def test_inspect_shows_a_named_pose_in_collision_and_says_so(write_cell, cell_yaml, tmp_path):
     (tmp_path / "layout.yaml").write_text(LAYOUT)
