@@ -46,31 +46,19 @@ def write_atomic(path, data):
     folder, and an OSError naming the file when the disk is full.
     """
     path = Path(path)
-    reason = _not_a_plain_file(path)
-    if reason:
-        raise InputError(path, None, f"{reason}; it is never replaced nor written through: "
-                         "name another path")
-    path.parent.mkdir(parents=True, exist_ok=True)
     if isinstance(data, str):
         data = data.encode()
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as error:
-        raise _named(error, path) from None
+    fd, tmp = _temporary_beside(path)
     try:
         try:
             _write_all(fd, data)
             os.fsync(fd)
+        except OSError as error:
+            raise _named(error, path) from None
         finally:
             os.close(fd)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a result file is not
-        os.replace(tmp, path)
-    except OSError as error:
-        Path(tmp).unlink(missing_ok=True)
-        raise _named(error, path) from None
-    except BaseException:
+        _move_into_place(tmp, path)
+    except BaseException:  # Ctrl-C too: no temporary file left behind
         Path(tmp).unlink(missing_ok=True)
         raise
 
@@ -84,8 +72,7 @@ def write_output(path, data):
         return
     if isinstance(data, str):
         data = data.encode()
-    for stream in (sys.stdout, sys.stderr):  # what this process printed comes first
-        stream.flush()
+    _flush_printed()
     try:
         fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NOCTTY)
         try:
@@ -105,32 +92,50 @@ def output_lines(path):
     are kept and a reader never sees half a file. Refuses what write_atomic refuses."""
     path = Path(path)
     if _is_stream(path):
-        for stream in (sys.stdout, sys.stderr):
-            stream.flush()
+        _flush_printed()
         with open(path, "a", encoding="utf-8") as stream:
             yield stream
         return
+    fd, tmp = _temporary_beside(path)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as lines:
+            yield lines  # the caller's own errors pass through; the lines so far are kept
+    finally:
+        _move_into_place(tmp, path)
+
+
+def _temporary_beside(path):
+    """(descriptor, path) of a new temporary file in ``path``'s folder (made if
+    needed), for a rename onto ``path``; refuses what is no place for one (a link,
+    a folder, a special file), and names ``path`` when the disk is full."""
     reason = _not_a_plain_file(path)
     if reason:
         raise InputError(path, None, f"{reason}; it is never replaced nor written through: "
                          "name another path")
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        return tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     except OSError as error:
         raise _named(error, path) from None
+
+
+def _move_into_place(tmp, path):
+    """Renames the temporary file ``tmp`` onto ``path`` with a result file's mode;
+    on failure removes it and raises an OSError naming ``path``."""
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as lines:
-            yield lines  # the caller's own errors pass through; the lines so far are kept
-    finally:
-        try:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a result file is not
-            os.replace(tmp, path)
-        except OSError as error:
-            Path(tmp).unlink(missing_ok=True)
-            raise _named(error, path) from None
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a result file is not
+        os.replace(tmp, path)
+    except OSError as error:
+        Path(tmp).unlink(missing_ok=True)
+        raise _named(error, path) from None
+
+
+def _flush_printed():
+    """What this process printed goes before what it writes to a shared stream."""
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
 
 
 def unwritable_reason(path) -> str | None:
