@@ -212,8 +212,7 @@ class PlanTrajectory:
                 raise InputError(self.source, f"intruders[{i}].model",
                                  "an intruder must be one free body (a model with one link)")
             self._intruders.append((instance, intruder))
-        ends = [m.end for m in self.motions] + [i.waypoints[-1].time for i in plan.intruders]
-        self.duration = plan.duration if plan.duration is not None else max(ends, default=0) + 1
+        self.duration = plan.end_time()
         last_start = max((m.start for m in self.motions), default=0.0)
         if not self.duration > last_start:
             raise InputError(self.source, "duration",
