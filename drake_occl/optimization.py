@@ -261,11 +261,18 @@ def _seed_layouts(problem, config, manual, progress, clock):
 DENSIFY_ROUNDS = 10
 
 
+def _densify_generations(generations) -> list[int]:
+    """The generations after which the library grows: DENSIFY_ROUNDS of them (at most
+    one per generation), evenly spaced, the last one the run's last."""
+    rounds = min(DENSIFY_ROUNDS, generations)
+    return [round(k * generations / rounds) for k in range(1, rounds + 1)]
+
+
 def _densify(problem, algorithm, config, generation, progress):
     """Adds neighbours of the best layouts' cameras to NSGA-II's library, rendered in
-    one batch, at DENSIFY_ROUNDS evenly spaced generations."""
-    rounds = min(DENSIFY_ROUNDS, config["generations"])
-    when = [round(k * config["generations"] / rounds) for k in range(1, rounds + 1)]
+    one batch, after each of the _densify_generations."""
+    when = _densify_generations(config["generations"])
+    rounds = len(when)
     if not config["densify_cameras"] or generation not in when:
         return
     round_index = when.index(generation)
@@ -482,9 +489,8 @@ class RunClock:
         """"~H:MM:SS" left, "?" before any camera was rendered; "+ NSGA-II" while
         no generation was measured."""
         config = self.config
-        rounds = min(DENSIFY_ROUNDS, config["generations"])
-        when = [round(k * config["generations"] / rounds) for k in range(1, rounds + 1)]
-        densify_left = (config["densify_cameras"] // rounds) * sum(
+        when = _densify_generations(config["generations"])
+        densify_left = (config["densify_cameras"] // len(when)) * sum(
             w > self.generations_done for w in when)
         cameras = self.library_left + densify_left + self.refine_left
         generations = config["generations"] - self.generations_done
