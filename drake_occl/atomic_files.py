@@ -218,7 +218,9 @@ def _is_stream(path) -> bool:
     return stat.S_ISFIFO(mode) or stat.S_ISCHR(mode)
 
 
-def _sha256(path) -> str:
+def file_sha256(path) -> str:
+    """The SHA-256 of a file's bytes, in hex: how manifests and run identities name
+    a file's content."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
@@ -250,7 +252,7 @@ def own_files(folder, manifest) -> dict:
     ours = {}
     for name, digests in known.items():
         if _inside_plainly(folder, name) and (folder / name).is_file():
-            digest = _sha256(folder / name)
+            digest = file_sha256(folder / name)
             if digest in digests:
                 ours[name] = digest
     return ours
@@ -342,7 +344,7 @@ def publish_files(folder, files, manifest, writer, last=(), record=None):
                 write_atomic(staging / name, data)
             except OSError as error:  # named as the file it would have become
                 raise _named(error, folder / name) from None
-        digests = {name: _sha256(staging / name) for name in files}
+        digests = {name: file_sha256(staging / name) for name in files}
         write_atomic(folder / manifest, json.dumps(
             {**(record or {}), "complete": False, "files": digests, "previous": ours}, indent=1))
         for name in last:

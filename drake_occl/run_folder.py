@@ -36,7 +36,6 @@ import dataclasses
 import datetime
 import errno
 import fcntl
-import hashlib
 import io
 import json
 import os
@@ -51,6 +50,7 @@ from pymoo.core.population import Population
 
 from drake_occl.atomic_files import (
     check_own_files,
+    file_sha256,
     own_files,
     publish_files,
     read_manifest,
@@ -184,10 +184,6 @@ def _describe_holder(text):
         return "a process that left no details"
 
 
-def _sha256(data) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
 def run_identity(scenario_path, settings, extra_files=()) -> dict:
     """What makes a run the same run: ``{"files": {name: sha256}, "settings": settings}``.
 
@@ -197,7 +193,7 @@ def run_identity(scenario_path, settings, extra_files=()) -> dict:
     settings (cameras, population, generations, seed, voxel size, ...).
     """
     paths = [*scenario_files(scenario_path), *(Path(p).resolve() for p in extra_files)]
-    return {"files": {str(path): _sha256(path.read_bytes()) for path in paths},
+    return {"files": {str(path): file_sha256(path) for path in paths},
             "settings": json.loads(json.dumps(settings))}
 
 
