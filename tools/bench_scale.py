@@ -8,11 +8,13 @@ rendered and reused, the peak resident memory of the process and its workers
 (psutil, sampled every 0.1 s; else the largest child's ru_maxrss), the library's
 size, and the selected layout against the replicated manual one. The growth
 exponent is the slope of log(wall time) against log(N) over the 5 cm lines (1: cost
-linear in the line's length). Writes docs/figures/bench_scale.md for the README.
+linear in the line's length). Left out, the library, densify and refinement budgets
+are optimize's own, which follow the camera count (the ``budgets:`` progress line
+each run prints is kept in its row). Writes docs/figures/bench_scale.md for the README.
 
     python tools/bench_scale.py [--cells 1 2 3 6] [--no-fine] [--population 6]
-        [--generations 3] [--candidates 24] [--densify-cameras 12]
-        [--refine-cameras 12] [--workers 1] [--json]
+        [--generations 3] [--candidates N] [--densify-cameras N]
+        [--refine-cameras N] [--workers 1] [--json]
 """
 
 import argparse
@@ -58,7 +60,7 @@ def run_optimize(scenario: Path, out: Path, voxel_size: float, flags: list[str]
     command = [sys.executable, "-m", "drake_occl.cli", "optimize", str(scenario), "--out",
                str(out), "--voxel-size", str(voxel_size), *flags]
     started = time.perf_counter()
-    log = out.with_suffix(".log")
+    log = out.parent / f"{out.name}.log"
     with log.open("w") as stderr:
         child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr)
     peak = 0
@@ -81,6 +83,8 @@ def measure(cells: int, voxel_size: float, flags: list[str], folder: Path) -> di
     scenario, _ = write_line(cells, folder / f"line_{cells}_{voxel_size:g}")
     out = folder / f"run_{cells}_{voxel_size:g}"
     wall, peak = run_optimize(scenario, out, voxel_size, flags)
+    budgets = [line.split("budgets: ", 1)[1] for line in
+               (out.parent / f"{out.name}.log").read_text().splitlines() if "budgets: " in line]
     pareto = json.loads((out / "pareto.json").read_text())
     selected = pareto["solutions"][pareto["selected"]]["uncovered_pct"]
     manual = pareto["baselines"][0]["uncovered_pct"] if pareto["baselines"] else {}
@@ -92,6 +96,7 @@ def measure(cells: int, voxel_size: float, flags: list[str], folder: Path) -> di
             "renders_reused": pareto["renders"]["renders_reused"],
             "library_cameras": library["cameras"], "library_mb": library["bytes"] / 2**20,
             "camera_kib": library["camera_bytes"] / 1024,
+            "budgets": budgets[0].split(" (")[0] if budgets else "not printed",
             "below_manual_pct": {name: 100 * (1 - selected[name] / manual[name])
                                  for name in selected if manual.get(name)}}
 
@@ -115,7 +120,7 @@ def figures_table(rows: list[dict]) -> str:
           f"{r['library_cameras']:,} cameras, {r['library_mb']:,.0f} MB "
           f"({r['camera_kib']:,.0f} KiB each)",
           " / ".join(f"{v:.1f}" for v in r["below_manual_pct"].values()) + " %"]
-         for r in rows])
+         for r in sorted(rows, key=lambda r: (-r["voxel_size"], r["cells"]))])
     exponents = [(key, growth_exponent(rows, key)) for key in ("wall_s", "peak_rss_mb")]
     if exponents[0][1] is not None:
         body += ("\nGrowth over the 5 cm lines (slope of log against log N): wall time "
@@ -131,26 +136,41 @@ def main(argv: list[str] | None = None) -> int:
                         help="leave out the default cell at 2 cm")
     parser.add_argument("--population", type=int, default=6)
     parser.add_argument("--generations", type=int, default=3)
-    parser.add_argument("--candidates", type=int, default=24)
-    parser.add_argument("--densify-cameras", type=int, default=12)
-    parser.add_argument("--refine-cameras", type=int, default=12)
+    parser.add_argument("--candidates", type=int,
+                        help="default: optimize's, scaled to the cameras")
+    parser.add_argument("--densify-cameras", type=int,
+                        help="default: optimize's, scaled to the cameras")
+    parser.add_argument("--refine-cameras", type=int,
+                        help="default: optimize's, scaled to the cameras")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--keep", type=Path,
+                        help="keep the lines, runs and logs in this folder (default: a "
+                             "temporary one)")
     args = parser.parse_args(argv)
+    given = {"--candidates": args.candidates, "--densify-cameras": args.densify_cameras,
+             "--refine-cameras": args.refine_cameras}
     flags = ["--population", str(args.population), "--generations", str(args.generations),
-             "--candidates", str(args.candidates), "--densify-cameras",
-             str(args.densify_cameras), "--refine-cameras", str(args.refine_cameras),
-             "--workers", str(args.workers), "--seed", "0"]
+             "--workers", str(args.workers), "--seed", "0",
+             *[str(v) for flag, value in given.items() if value is not None
+               for v in (flag, value)]]
     runs = [(n, COARSE) for n in args.cells] + ([] if args.no_fine else [(1, FINE)])
     rows = []
-    with tempfile.TemporaryDirectory() as folder:
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = args.keep or Path(scratch)
+        folder.mkdir(parents=True, exist_ok=True)
         for cells, voxel_size in runs:
-            rows.append(measure(cells, voxel_size, flags, Path(folder)))
+            rows.append(measure(cells, voxel_size, flags, folder))
             if not args.json:
                 print(json.dumps(rows[-1]), flush=True)
     budget = (f"population {args.population} x {args.generations} generations, "
-              f"{args.candidates} / {args.densify_cameras} / {args.refine_cameras} library / "
-              f"densify / refinement cameras, {args.workers} worker(s), 4 cameras per cell")
+              f"{args.workers} worker(s), 4 cameras per cell, "
+              + ("library / densify / refinement cameras "
+                 + " / ".join(str(v) for v in given.values())
+                 if any(v is not None for v in given.values())
+                 else "optimize's budgets, scaled to the cameras ("
+                 + "; ".join(f"{r['cells']} x {100 * r['voxel_size']:g} cm: {r['budgets']}"
+                             for r in rows) + ")"))
     left_out = [f"{n} cells" for n in (1, 2, 3, 6) if n not in args.cells]
     write_figures("bench_scale", figures_table(rows), f"; one fixed budget: {budget}"
                   + (f"; not run: {', '.join(left_out)}" if left_out else ""))
