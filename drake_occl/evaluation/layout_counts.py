@@ -14,6 +14,8 @@ bit counts and the same sums of partial voxel volumes in the same order.
 
 from __future__ import annotations
 
+from collections.abc import Hashable
+
 import numba
 import numpy as np
 from numpy.typing import NDArray
@@ -46,6 +48,26 @@ class LayoutCounts:
         self.levels = np.zeros((max(2, levels), poses, words), dtype=np.uint64)
         self.counts = np.zeros(poses, dtype=np.int64)
         _count_levels(library.arena, *library.blocks(slots), self.levels, self.counts)
+        self._unmoved: dict[Hashable, float] = {}
+
+    def reaches(self, library: VisibilityLibrary, old: int, new: int, words: tuple[int, int]
+                ) -> bool:
+        """Whether the blocks of slots ``old`` and ``new`` (-1: none) reach any of the
+        words ``words`` [first, end): a region there may change with the move."""
+        a0, a1, b0, b1 = _reached(_block(library, old)[1:], _block(library, new)[1:])
+        return any(lo < words[1] and words[0] < hi for lo, hi in ((a0, a1), (b0, b1)) if lo < hi)
+
+    def unmoved_ratio(self, key: Hashable, library: VisibilityLibrary,
+                      region_indices: NDArray[np.int64], region_weights: NDArray[np.float64],
+                      pose_indices: PoseIndices, min_cameras: int = 1) -> float:
+        """The counted layout's lowest :func:`region_ratios` over ``pose_indices``,
+        computed once per ``key``: exactly what :meth:`moved_ratios` gives (its
+        minimum) for a move that :meth:`reaches` none of the region's words."""
+        if key not in self._unmoved:
+            self._unmoved[key] = float(self.moved_ratios(
+                library, -1, -1, region_indices, region_weights, pose_indices,
+                min_cameras).min())
+        return self._unmoved[key]
 
     def moved_volumes(self, library: VisibilityLibrary, old: int, new: int,
                       weights: VoxelWeights, pose_indices: PoseIndices) -> NDArray[np.float64]:
@@ -131,34 +153,51 @@ def _moved_volumes(levels, counts, arena, o_offset, o_first, o_length, n_offset,
                    n_length, poses, full, offsets, bits, delta, partial_words, out):
     """out[k]: the covered volume in pose poses[k] of the counted layout with block
     o's camera replaced by block n's: the bit count corrected over the words the
-    two reach, then the partial voxels' volumes summed in word order."""
-    lo = min(o_first, n_first) if o_length and n_length else (o_first if o_length else n_first)
-    hi = max(o_first + o_length, n_first + n_length)
+    two reach (each block's range, not the gap between them), then the partial
+    voxels' volumes summed in word order."""
+    a0, a1, b0, b1 = _reached((o_first, o_length), (n_first, n_length))
     for k in range(poses.size):
         p = poses[k]
         row = 1 + p
         count = counts[p]
-        for w in range(lo, hi):
-            o = _word(arena, o_offset, o_first, o_length, row, w)
-            n = _word(arena, n_offset, n_first, n_length, row, w)
-            if o == 0 and n == 0:
-                continue
-            count += np.int64(popcount(_moved_level(levels, 1, p, w, o, n)))
-            count -= np.int64(popcount(levels[0, p, w]))
+        for segment in range(2):
+            for w in range(a0 if segment == 0 else b0, a1 if segment == 0 else b1):
+                o = _word(arena, o_offset, o_first, o_length, row, w)
+                n = _word(arena, n_offset, n_first, n_length, row, w)
+                if o == 0 and n == 0:
+                    continue
+                count += np.int64(popcount(_moved_level(levels, 1, p, w, o, n)))
+                count -= np.int64(popcount(levels[0, p, w]))
         correction = 0.0
         for i in range(partial_words.size):
             w = partial_words[i]
-            word = levels[0, p, w]
-            if lo <= w < hi:
-                word = _moved_level(levels, 1, p, w,
-                                    _word(arena, o_offset, o_first, o_length, row, w),
-                                    _word(arena, n_offset, n_first, n_length, row, w))
+            # Outside both blocks o = n = 0, and the moved word is level 0's.
+            word = _moved_level(levels, 1, p, w,
+                                _word(arena, o_offset, o_first, o_length, row, w),
+                                _word(arena, n_offset, n_first, n_length, row, w))
             if word == 0:
                 continue
             for j in range(offsets[w], offsets[w + 1]):
                 if (word >> np.uint64(bits[j])) & np.uint64(1):
                     correction += delta[j]
         out[k] = count * full + correction
+
+
+@numba.njit(cache=True)
+def _reached(o_block, n_block):
+    """The words two blocks (first, length) reach as two ranges [a0, a1), [b0, b1),
+    apart (the second empty when the blocks overlap or touch, or one is empty)."""
+    (o_first, o_length), (n_first, n_length) = o_block, n_block
+    if o_length == 0:
+        return n_first, n_first + n_length, 0, 0
+    if n_length == 0:
+        return o_first, o_first + o_length, 0, 0
+    a0, a1, b0, b1 = o_first, o_first + o_length, n_first, n_first + n_length
+    if b0 < a0:
+        a0, a1, b0, b1 = b0, b1, a0, a1
+    if b0 <= a1:
+        return a0, max(a1, b1), 0, 0
+    return a0, a1, b0, b1
 
 
 @numba.njit(cache=True, boundscheck=False)

@@ -175,6 +175,10 @@ class LayoutEvaluator:
         self._regions = [(name, indices, weights, region.min_cameras)
                          for (name, indices, weights, _), region
                          in zip(self.coverage.regions(), scenario.critical_regions)]
+        # Per region, the words [first, end) its voxels lie in: a move that reaches
+        # none of them leaves its ratios as they were.
+        self._region_words = [((int(indices.min()) >> 6, (int(indices.max()) >> 6) + 1)
+                               if len(indices) else (0, 0)) for _, indices, _, _ in self._regions]
         self._in_regions = np.zeros(self.grid.count, dtype=bool)
         for _, indices, _, _ in self._regions:
             self._in_regions[indices] = True
@@ -323,11 +327,14 @@ class LayoutEvaluator:
             indices = pose_set.indices
             covered = counts.moved_volumes(self.library, old, new, self.weights, indices)
             uncovered[pose_set.name] = self._aggregate_uncovered(covered, pose_set)
-            critical[pose_set.name] = {
-                name: float(counts.moved_ratios(self.library, old, new, region_indices, weights,
-                                                indices, min_cameras).min())
-                for (name, region_indices, _, min_cameras), weights
-                in zip(self._regions, self._region_weights(pose_set))}
+            critical[pose_set.name] = {}
+            for (name, region_indices, _, min_cameras), words, weights in zip(
+                    self._regions, self._region_words, self._region_weights(pose_set)):
+                region = (region_indices, weights, indices, min_cameras)
+                critical[pose_set.name][name] = (
+                    float(counts.moved_ratios(self.library, old, new, *region).min())
+                    if counts.reaches(self.library, old, new, words)
+                    else counts.unmoved_ratio((pose_set.name, name), self.library, *region))
         return uncovered, critical
 
     def _aggregate_uncovered(self, covered: np.ndarray, pose_set: PoseSet) -> float:

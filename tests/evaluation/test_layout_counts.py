@@ -98,3 +98,42 @@ def test_moved_figures_of_the_default_cell_equal_its_layout_figures():
     assert evaluator.moved_figures(empty, [], 0, cameras[7]) == \
         evaluator.layout_figures(Layout([cameras[7]]))
 
+
+
+def test_a_move_between_blocks_far_apart_counts_only_their_words():
+    """Two narrow blocks at the grid's ends, a region in the gap between them and one
+    under the new block: the region in the gap keeps its ratio (reaches is False, and
+    unmoved_ratio gives moved_ratios' figure), the other one changes."""
+    grid = VoxelGrid([0, 0, 0], [1.03, 0.5, 0.47], 0.02)
+    words = word_count(grid.count)
+    weights = VoxelWeights(grid)
+    rng = np.random.default_rng(5)
+    blocks = [(0, 6), (words - 6, 6), (words // 2 - 3, 6)]  # old, new, a third camera
+    visibilities = []
+    for first, n in blocks:
+        packed = np.packbits(rng.random((1 + POSES, n * 64)) < 0.5, axis=1,
+                             bitorder="little").view(np.uint64)
+        visibilities.append(CameraVisibility(words, first, packed[0], packed[1:]))
+    library = VisibilityLibrary(lambda batch: visibilities[:len(batch)])
+    placement = type("P", (), {"height": 2.0, "roll_deg": 0.0})
+    library.slots(layout_from_vector(placement, np.repeat(np.arange(3), 4)).cameras)
+    counts = LayoutCounts(library, np.array([0, 2]), 2, POSES, words)
+    poses = np.arange(POSES)
+    expected, _ = layout_volumes(library, np.array([1, 2]), weights, poses)
+    assert np.array_equal(counts.moved_volumes(library, 0, 1, weights, poses), expected)
+    gap = np.arange(64 * 10, 64 * 20)  # words 10-19: neither block's
+    under_new = np.arange(64 * (words - 6), 64 * (words - 4))
+    for region, reached in ((gap, False), (under_new, True)):
+        region_words = (int(region.min()) >> 6, (int(region.max()) >> 6) + 1)
+        assert counts.reaches(library, 0, 1, region_words) == reached
+        region_weights = np.full((POSES, region.size), 1e-6)
+        moved = region_ratios(library, np.array([1, 2]), region, region_weights, poses)
+        assert np.array_equal(counts.moved_ratios(library, 0, 1, region, region_weights,
+                                                  poses), moved)
+        before = region_ratios(library, np.array([0, 2]), region, region_weights, poses)
+        if reached:
+            assert not np.array_equal(moved, before)
+        else:
+            assert np.array_equal(moved, before)
+            assert counts.unmoved_ratio("gap", library, region, region_weights,
+                                        poses) == moved.min()
