@@ -55,6 +55,9 @@ ComputeMany = Callable[[list["CameraPose"]], list["CameraVisibility"]]
 # (K,) indices of the poses to count.
 PoseIndices = Sequence[int] | NDArray[np.int64]
 
+# Cameras rendered together, pose by pose (VisibilityRenderer.compute_many): their
+# per-pose thresholds, at detection resolution, take a few MB.
+RENDER_CHUNK = 16
 # The library's default memory limit [bytes] (OptimizerConfig.library_mb's default).
 DEFAULT_LIBRARY_BYTES = int(DEFAULT_LIBRARY_MB * 2**20)
 
@@ -188,22 +191,61 @@ class VisibilityRenderer:
 
     def compute(self, camera: CameraPose) -> CameraVisibility:
         """Renders a layout camera on every pose and packs its sets."""
-        X_WC = camera_transform(camera)
+        return self.compute_many([camera])[0]
+
+    def compute_many(self, cameras: Sequence[CameraPose]) -> list[CameraVisibility]:
+        """The CameraVisibility of each camera, in order: rendered pose by pose, each
+        pose's robots posed once for up to RENDER_CHUNK cameras. Posing the robots
+        moves every geometry in the renderer, which in a line of cells costs more
+        than the render itself; the images are the same as camera by camera."""
+        out: list[CameraVisibility] = []
+        for start in range(0, len(cameras), RENDER_CHUNK):
+            chunk = list(cameras[start:start + RENDER_CHUNK])
+            thresholds = self._render_thresholds(chunk)
+            out.extend(self._pack(camera, images) for camera, images in zip(chunk, thresholds))
+        return out
+
+    def _render_thresholds(self, cameras: list[CameraPose]) -> list[list[Any]]:
+        """Per camera, per pose: the depth_thresholds of its pooled image, or the
+        index of the earlier pose whose image it shares (FrustumBodies)."""
+        X_WCs = [camera_transform(camera) for camera in cameras]
+        firsts = [same_view_groups(self.bodies(camera.sensor).view_keys(X_WC))
+                  for camera, X_WC in zip(cameras, X_WCs)]
+        images: list[list[Any]] = [[None] * len(self.poses) for _ in cameras]
+        by_sensor: dict[str | None, list[int]] = collections.defaultdict(list)
+        for i, camera in enumerate(cameras):
+            by_sensor[camera.sensor].append(i)
+        for sensor, members in by_sensor.items():
+            cell, context = self._cell_of(sensor)
+            model = cell.camera_models[0]
+            for p, q in enumerate(self.poses):
+                todo = [i for i in members if firsts[i][p] == p]
+                if todo:
+                    cell.set_positions(context, q)
+                for i in members:
+                    if firsts[i][p] < p:  # the same image as pose firsts[i][p]
+                        images[i][p] = int(firsts[i][p])
+                        continue
+                    cell.set_camera_poses(context, [X_WCs[i]])
+                    images[i][p] = depth_thresholds(model.pool(cell.render_depth(context, 0)),
+                                                    model, self.tolerance)
+        return images
+
+    def _pack(self, camera: CameraPose, thresholds: list[Any]) -> CameraVisibility:
+        """Packs one camera's sets from its per-pose thresholds (_render_thresholds)."""
         model = self.model(camera.sensor)
-        project_voxels(self.grid, model, [X_WC], self._pixels, self._depths)
+        project_voxels(self.grid, model, [camera_transform(camera)], self._pixels, self._depths)
         pixels, depths = self._pixels[:, 0], self._depths[:, 0]
         in_frustum = np.zeros(self.words, dtype=np.uint64)
         _pack_in_frustum(pixels, in_frustum)
         covered = np.zeros((len(self.poses), self.words), dtype=np.uint64)
-        first = same_view_groups(self.bodies(camera.sensor).view_keys(X_WC))
-        for p, q in enumerate(self.poses):
-            if first[p] < p:  # the same image as pose first[p]: the same sets
-                covered[p] = covered[first[p]]
-                continue
-            thresholds = depth_thresholds(self.depth(X_WC, q, sensor=camera.sensor), model,
-                                          self.tolerance)
-            _pack_covered(pixels, depths, thresholds, covered[p])
-        reused = int(np.count_nonzero(first < np.arange(len(first))))
+        reused = 0
+        for p, image in enumerate(thresholds):
+            if isinstance(image, int):  # the same image as pose ``image``: the same sets
+                covered[p] = covered[image]
+                reused += 1
+            else:
+                _pack_covered(pixels, depths, image, covered[p])
         self.renders += len(self.poses) - reused
         self.renders_reused += reused
         return CameraVisibility.from_dense(in_frustum, covered, reused)

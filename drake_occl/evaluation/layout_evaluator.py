@@ -192,7 +192,7 @@ class LayoutEvaluator:
         rendered on other poses than :meth:`positions` (workers built for another
         evaluator)."""
         if self._compute_many is None:
-            visibilities = [self.renderer.compute(camera) for camera in cameras]
+            visibilities = self.renderer.compute_many(list(cameras))
         else:
             visibilities = self._compute_many(list(cameras))
         for visibility in visibilities:

@@ -61,12 +61,21 @@ def _pool_init(spec):
     os.environ.setdefault("LP_NUM_THREADS", "1")
 
 
-def _pool_compute(camera):
-    return _renderer(_POOL_SPEC).compute(camera)
+def _pool_compute(cameras):
+    return _renderer(_POOL_SPEC).compute_many(cameras)
 
 
-def _dask_compute(camera, spec):
-    return _renderer(spec).compute(camera)
+def _dask_compute(cameras, spec):
+    return _renderer(spec).compute_many(cameras)
+
+
+def _chunks(cameras: list, workers: int) -> list[list]:
+    """The cameras in chunks of at most RENDER_CHUNK, as many as the workers at
+    least: a worker poses the robots once per pose for a whole chunk
+    (VisibilityRenderer.compute_many)."""
+    from drake_occl.evaluation.camera_visibility import RENDER_CHUNK
+    size = max(1, min(RENDER_CHUNK, -(-len(cameras) // max(1, workers))))
+    return [cameras[i:i + size] for i in range(0, len(cameras), size)]
 
 
 class VisibilityWorkers:
@@ -103,7 +112,8 @@ class VisibilityWorkers:
     def _compute_pool(self, cameras):
         for restart in range(POOL_RESTARTS + 1):
             try:
-                return list(self.pool.map(_pool_compute, cameras))
+                return [visibility for chunk in self.pool.map(
+                    _pool_compute, _chunks(cameras, self.workers)) for visibility in chunk]
             except BrokenProcessPool:
                 self.pool.shutdown(wait=True, cancel_futures=True)
                 if restart == POOL_RESTARTS:
@@ -115,8 +125,10 @@ class VisibilityWorkers:
                 self.pool = self._start_pool()
 
     def _compute_dask(self, cameras):
-        futures = self.client.map(_dask_compute, cameras, spec=self._spec_future, pure=False)
-        return self.client.gather(futures)
+        workers = len(self.client.scheduler_info()["workers"])
+        futures = self.client.map(_dask_compute, _chunks(cameras, workers),
+                                  spec=self._spec_future, pure=False)
+        return [visibility for chunk in self.client.gather(futures) for visibility in chunk]
 
     def close(self) -> None:
         if self.pool is not None:

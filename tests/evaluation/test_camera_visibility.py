@@ -1,5 +1,6 @@
 """Per-camera visibility: unions of cached cameras against the plain pipeline."""
 
+import dataclasses
 import re
 from pathlib import Path
 
@@ -229,3 +230,29 @@ def test_a_layout_the_library_cannot_hold_is_refused_and_a_long_list_is_not():
     assert library.row(library.slots(cameras[-1:])[0], 1).tolist() == [0, 1, 1, 0]
     with pytest.raises(MemoryError, match="one layout's cameras"):
         library.slots(cameras[:4])
+
+
+def test_cameras_rendered_together_pose_by_pose_equal_algorithm_1(default_cell):
+    """compute_many poses the robots once per pose for all its cameras (per sensor):
+    each camera's covered sets still equal Algorithm 1 on a fresh render of that
+    camera alone."""
+    scenario, _ = default_cell
+    evaluator = LayoutEvaluator(dataclasses.replace(scenario, sensors=["d435"]))
+    renderer = evaluator.renderer
+    cameras = layout_from_vector(evaluator.scenario.placement, np.array(
+        [0.0, 0.0, 90, 45, 4.0, 3.35, 30, -135, 2.0, 0.0, 45, 90])).cameras
+    cameras[2] = dataclasses.replace(cameras[2], sensor="d435")  # a second sensor's diagram
+    before = renderer.renders, renderer.renders_reused
+    visibilities = renderer.compute_many(cameras)
+    reused = sum(v.renders_reused for v in visibilities)
+    assert reused >= 3  # the corner camera shares images between poses
+    assert renderer.renders_reused - before[1] == reused
+    assert renderer.renders - before[0] == 3 * len(renderer.poses) - reused
+    for camera, visibility in zip(cameras, visibilities):
+        X_WC = camera_transform(camera)
+        for p in range(0, len(renderer.poses), 4):
+            labels = evaluator.reference_labels([X_WC], renderer.poses[p], [camera.sensor])
+            dense = np.zeros(visibility.words, dtype=np.uint64)
+            dense[visibility.first:visibility.first + visibility.covered.shape[1]] = \
+                visibility.covered[p]
+            np.testing.assert_array_equal(unpack(dense, len(labels)), labels == COVERED)
