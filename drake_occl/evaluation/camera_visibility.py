@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import typing
 from collections.abc import Callable, Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -35,6 +36,7 @@ from drake_occl.config.layout import camera_transform
 from drake_occl.config.optimizer_config import DEFAULT_LIBRARY_MB
 from drake_occl.config.sensors import scenario_sensor
 from drake_occl.evaluation.frustum_bodies import FrustumBodies, same_view_groups
+from drake_occl.evaluation.render_culling import RenderCulling
 from drake_occl.perception.depth_camera import DepthCameraModel
 from drake_occl.perception.occlusion_kernel import (
     COVERED,
@@ -154,6 +156,7 @@ class VisibilityRenderer:
         self._pixels = np.empty((self.grid.count, 1), dtype=np.int32)
         self._depths = np.empty((self.grid.count, 1), dtype=np.float32)
         self._bodies: dict[str, FrustumBodies] = {}
+        self._culling: dict[str, RenderCulling] = {}  # sensor name -> its context's
         self.renders = self.renders_reused = 0
 
     def bodies(self, sensor: str | None = None) -> FrustumBodies:
@@ -180,10 +183,20 @@ class VisibilityRenderer:
         the scenario's camera) at X_WC, robots at ``q``; the rendered
         (rendered_height, rendered_width) image when not ``pooled``."""
         cell, context = self._cell_of(sensor)
+        self.culling(sensor).show()
         cell.set_camera_poses(context, [X_WC])
         cell.set_positions(context, q)
         depth = cell.render_depth(context, 0)
         return cell.camera_models[0].pool(depth) if pooled else depth.copy()
+
+    def culling(self, sensor: str | None = None) -> RenderCulling:
+        """The RenderCulling of the context rendering ``sensor`` (None: the
+        scenario's camera)."""
+        key = sensor or ""
+        if key not in self._culling:
+            self._culling[key] = RenderCulling(*self._cell_of(sensor),
+                                               self.bodies(sensor).body_indices)
+        return self._culling[key]
 
     def model(self, sensor: str | None = None) -> DepthCameraModel:
         """The DepthCameraModel of ``sensor`` (None: the scenario's camera)."""
@@ -194,23 +207,31 @@ class VisibilityRenderer:
         return self.compute_many([camera])[0]
 
     def compute_many(self, cameras: Sequence[CameraPose]) -> list[CameraVisibility]:
-        """The CameraVisibility of each camera, in order: rendered pose by pose, each
-        pose's robots posed once for up to RENDER_CHUNK cameras. Posing the robots
-        moves every geometry in the renderer, which in a line of cells costs more
-        than the render itself; the images are the same as camera by camera."""
-        out: list[CameraVisibility] = []
-        for start in range(0, len(cameras), RENDER_CHUNK):
-            chunk = list(cameras[start:start + RENDER_CHUNK])
-            thresholds = self._render_thresholds(chunk)
-            out.extend(self._pack(camera, images) for camera, images in zip(chunk, thresholds))
-        return out
+        """The CameraVisibility of each camera, in order: in chunks of up to
+        RENDER_CHUNK neighbouring cameras (render_order), rendered pose by pose with
+        each pose's robots posed once per chunk, and without the bodies no camera of
+        the chunk can see (RenderCulling). Posing the robots moves every geometry in
+        the renderer, and VTK draws geometry far beyond the depth range: in a line of
+        cells both cost more than the render itself. The images are the same as
+        camera by camera with every body."""
+        cameras = list(cameras)
+        out: list[CameraVisibility | None] = [None] * len(cameras)
+        order = render_order(cameras)
+        for start in range(0, len(order), RENDER_CHUNK):
+            chunk = order[start:start + RENDER_CHUNK]
+            thresholds = self._render_thresholds([cameras[i] for i in chunk])
+            for i, images in zip(chunk, thresholds):
+                out[i] = self._pack(cameras[i], images)
+        return typing.cast(list[CameraVisibility], out)
 
     def _render_thresholds(self, cameras: list[CameraPose]) -> list[list[Any]]:
         """Per camera, per pose: the depth_thresholds of its pooled image, or the
         index of the earlier pose whose image it shares (FrustumBodies)."""
         X_WCs = [camera_transform(camera) for camera in cameras]
-        firsts = [same_view_groups(self.bodies(camera.sensor).view_keys(X_WC))
+        inside = [self.bodies(camera.sensor).inside(X_WC)
                   for camera, X_WC in zip(cameras, X_WCs)]
+        firsts = [same_view_groups(self.bodies(camera.sensor).view_keys(X_WC, seen))
+                  for camera, X_WC, seen in zip(cameras, X_WCs, inside)]
         images: list[list[Any]] = [[None] * len(self.poses) for _ in cameras]
         by_sensor: dict[str | None, list[int]] = collections.defaultdict(list)
         for i, camera in enumerate(cameras):
@@ -218,9 +239,10 @@ class VisibilityRenderer:
         for sensor, members in by_sensor.items():
             cell, context = self._cell_of(sensor)
             model = cell.camera_models[0]
+            self.culling(sensor).show(np.any([inside[i].any(axis=0) for i in members],
+                                                 axis=0))
             for p, q in enumerate(self.poses):
-                todo = [i for i in members if firsts[i][p] == p]
-                if todo:
+                if any(firsts[i][p] == p for i in members):
                     cell.set_positions(context, q)
                 for i in members:
                     if firsts[i][p] < p:  # the same image as pose firsts[i][p]
@@ -249,6 +271,16 @@ class VisibilityRenderer:
         self.renders += len(self.poses) - reused
         self.renders_reused += reused
         return CameraVisibility.from_dense(in_frustum, covered, reused)
+
+
+def render_order(cameras: Sequence[CameraPose]) -> list[int]:
+    """The cameras' indices sorted along the axis their positions spread most on: a
+    chunk of neighbours sees fewer bodies together (RenderCulling)."""
+    if not cameras:
+        return []
+    positions = np.array([camera.position for camera in cameras], dtype=np.float64)
+    axis = int(np.argmax(np.ptp(positions, axis=0)))
+    return [int(i) for i in np.argsort(positions[:, axis], kind="stable")]
 
 
 @numba.njit(cache=True, boundscheck=False)

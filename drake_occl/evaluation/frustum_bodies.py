@@ -40,7 +40,9 @@ class FrustumBodies:
     4) float64, X_WB of each body with geometry in each pose; ``centers`` (G, 3)
     float64 and ``radii`` (G,) float64, each geometry's bounding sphere in its
     body's frame; ``owner`` (G,) int64, its body's index among the B;
-    ``always_inside`` (B,) bool, the bodies without a bounding sphere.
+    ``always_inside`` (B,) bool, the bodies without a bounding sphere;
+    ``body_indices`` (B,) int64, their BodyIndex in the plant (the same in every
+    diagram built from the scenario).
     """
 
     def __init__(self, cell: CellDiagram, camera: CameraConfig,
@@ -71,6 +73,7 @@ class FrustumBodies:
         self.radii = np.array(radii, dtype=np.float64)
         self.owner = np.array(owner, dtype=np.int64)
         self.always_inside = np.array(always_inside, dtype=bool)
+        self.body_indices = np.array([int(body.index()) for body in bodies], dtype=np.int64)
         context = plant.CreateDefaultContext()
         self.body_poses = np.empty((len(positions), len(bodies), 3, 4))
         for p, q in enumerate(positions):
@@ -102,11 +105,12 @@ class FrustumBodies:
         # A body is inside where one of its geometries is: (P, G) @ (G, B) counts them.
         return (geometry_in.astype(np.int64) @ self._owns > 0) | self.always_inside
 
-    def view_keys(self, X_WC: RigidTransform) -> list[bytes]:
+    def view_keys(self, X_WC: RigidTransform, inside: NDArray[np.bool_] | None = None
+                  ) -> list[bytes]:
         """Per pose, what a camera at X_WC can see of it: which bodies are inside its
         frustum and their poses X_WB, as bytes. Poses with equal keys give the same
-        depth image."""
-        inside = self.inside(X_WC)
+        depth image. ``inside``: :meth:`inside` of X_WC, when already computed."""
+        inside = self.inside(X_WC) if inside is None else inside
         return [row.tobytes() + self.body_poses[p, row].tobytes()
                 for p, row in enumerate(inside)]
 

@@ -17,7 +17,7 @@ import multiprocessing
 import os
 import sys
 import typing
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
@@ -69,13 +69,24 @@ def _dask_compute(cameras, spec):
     return _renderer(spec).compute_many(cameras)
 
 
-def _chunks(cameras: list, workers: int) -> list[list]:
-    """The cameras in chunks of at most RENDER_CHUNK, as many as the workers at
-    least: a worker poses the robots once per pose for a whole chunk
-    (VisibilityRenderer.compute_many)."""
-    from drake_occl.evaluation.camera_visibility import RENDER_CHUNK
+def _chunks(cameras: list, workers: int) -> tuple[list[list], list[int]]:
+    """(chunks, order): the cameras in render_order, in chunks of at most
+    RENDER_CHUNK and as many as the workers at least: a worker renders a chunk of
+    neighbours together (VisibilityRenderer.compute_many). ``order``: the index in
+    ``cameras`` of each camera of the chunks, in turn."""
+    from drake_occl.evaluation.camera_visibility import RENDER_CHUNK, render_order
+    order = render_order(cameras)
     size = max(1, min(RENDER_CHUNK, -(-len(cameras) // max(1, workers))))
-    return [cameras[i:i + size] for i in range(0, len(cameras), size)]
+    return ([[cameras[i] for i in order[k:k + size]] for k in range(0, len(order), size)],
+            order)
+
+
+def _in_order(chunks: Iterable[list], order: list[int]) -> list:
+    """The chunks' results back in the order of the cameras (_chunks' ``order``)."""
+    out: list = [None] * len(order)
+    for i, visibility in zip(order, (v for chunk in chunks for v in chunk)):
+        out[i] = visibility
+    return out
 
 
 class VisibilityWorkers:
@@ -112,8 +123,8 @@ class VisibilityWorkers:
     def _compute_pool(self, cameras):
         for restart in range(POOL_RESTARTS + 1):
             try:
-                return [visibility for chunk in self.pool.map(
-                    _pool_compute, _chunks(cameras, self.workers)) for visibility in chunk]
+                chunks, order = _chunks(cameras, self.workers)
+                return _in_order(self.pool.map(_pool_compute, chunks), order)
             except BrokenProcessPool:
                 self.pool.shutdown(wait=True, cancel_futures=True)
                 if restart == POOL_RESTARTS:
@@ -126,9 +137,9 @@ class VisibilityWorkers:
 
     def _compute_dask(self, cameras):
         workers = len(self.client.scheduler_info()["workers"])
-        futures = self.client.map(_dask_compute, _chunks(cameras, workers),
-                                  spec=self._spec_future, pure=False)
-        return [visibility for chunk in self.client.gather(futures) for visibility in chunk]
+        chunks, order = _chunks(cameras, workers)
+        futures = self.client.map(_dask_compute, chunks, spec=self._spec_future, pure=False)
+        return _in_order(self.client.gather(futures), order)
 
     def close(self) -> None:
         if self.pool is not None:

@@ -1,0 +1,65 @@
+"""Renders without the bodies no camera of a batch can see.
+
+VTK draws every geometry inside a camera's frustum up to the far clipping plane,
+which lies far beyond the depth range; in a line of cells a camera's frustum holds
+the geometry of cells whose depth reads "too far" anyway, and drawing it doubles
+the cost of a render. A body that FrustumBodies finds outside the frustum (up to
+the depth range) in every pose can add nothing to the depth image: it is in front
+of no geometry that is in range. So :class:`RenderCulling` takes the perception
+role of those bodies' geometries away in the rendering context while a batch of
+cameras renders, and gives it back afterwards; the depth images are the same, bit
+for bit (tests/evaluation/test_render_culling.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from pydrake.geometry import Role
+from pydrake.multibody.tree import BodyIndex
+from pydrake.systems.framework import Context
+
+from drake_occl.systems.cell_diagram import CellDiagram
+
+# Culling starts when it would hide at least this share of the perception
+# geometries: a role taken and given back costs about as much as a fraction of a
+# millisecond of rendering per geometry.
+MIN_HIDDEN_SHARE = 0.25
+
+
+class RenderCulling:
+    """The bodies shown in one rendering context of ``cell``.
+
+    ``body_indices``: (B,) int64 BodyIndex of the bodies with perception geometry,
+    in FrustumBodies' order; :meth:`show` takes a (B,) bool mask over them.
+    """
+
+    def __init__(self, cell: CellDiagram, context: Context,
+                 body_indices: NDArray[np.int64]) -> None:
+        scene_graph, plant = cell.scene_graph, cell.plant
+        inspector = scene_graph.model_inspector()
+        self._geometries = [
+            inspector.GetGeometries(plant.GetBodyFrameIdIfExists(BodyIndex(int(b))),
+                                    Role.kPerception) for b in body_indices]
+        self._properties = {g: inspector.GetPerceptionProperties(g)
+                            for geometries in self._geometries for g in geometries}
+        self._sizes = np.array([len(g) for g in self._geometries], dtype=np.int64)
+        self._scene_graph, self._source = scene_graph, plant.get_source_id()
+        self._context = scene_graph.GetMyMutableContextFromRoot(context)
+        self.shown = np.ones(len(body_indices), dtype=bool)
+        """(B,) bool: the bodies whose geometry the renderer draws now."""
+
+    def show(self, wanted: NDArray[np.bool_] | None = None) -> None:
+        """Draws the bodies ``wanted`` (None: all) and hides the others, when that
+        hides at least MIN_HIDDEN_SHARE of the geometries (else shows them all)."""
+        if wanted is None or self._sizes[~wanted].sum() < MIN_HIDDEN_SHARE * self._sizes.sum():
+            wanted = np.ones_like(self.shown)
+        for b in np.flatnonzero(self.shown & ~wanted):
+            for geometry in self._geometries[b]:
+                self._scene_graph.RemoveRole(self._context, self._source, geometry,
+                                             Role.kPerception)
+        for b in np.flatnonzero(~self.shown & wanted):
+            for geometry in self._geometries[b]:
+                self._scene_graph.AssignRole(self._context, self._source, geometry,
+                                             self._properties[geometry])
+        self.shown = np.array(wanted, dtype=bool)

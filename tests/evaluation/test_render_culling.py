@@ -1,0 +1,74 @@
+"""Rendering without the bodies a batch cannot see gives the same depth images."""
+
+import numpy as np
+import pytest
+
+from drake_occl.config.layout import CameraPose, camera_transform
+from drake_occl.config.scenario import load_scenario
+from drake_occl.evaluation.camera_visibility import render_order, unpack
+from drake_occl.evaluation.layout_evaluator import LayoutEvaluator
+from drake_occl.perception.occlusion_kernel import COVERED
+from tests.cells import load_tool
+
+# Over the first cell's corner, straight down: the second cell is out of its frustum.
+CORNER = CameraPose(name="corner", position=[0.0, 0.0, 2.28], yaw_deg=45.0, pitch_deg=90.0,
+                    roll_deg=0.0)
+# The second cell's far rim, looking back along the line: it sees both cells.
+ALONG = CameraPose(name="along", position=[8.0, 1.7, 2.28], yaw_deg=180.0, pitch_deg=20.0,
+                   roll_deg=0.0)
+
+
+@pytest.fixture(scope="module")
+def line_2(tmp_path_factory):
+    scenario, _ = load_tool("make_line").write_line(2, tmp_path_factory.mktemp("line"))
+    return LayoutEvaluator(load_scenario(filename=scenario))
+
+
+def test_a_culled_render_equals_the_full_render_bit_for_bit(line_2):
+    renderer = line_2.renderer
+    X_WC = camera_transform(CORNER)
+    seen = renderer.bodies().inside(X_WC).any(axis=0)
+    assert seen.sum() < 0.5 * seen.size  # the other cell's bodies are out of view
+    full = [renderer.depth(X_WC, q, pooled=False) for q in renderer.poses]
+    culling = renderer.culling(None)
+    culling.show(seen)
+    assert not culling.shown.all()
+    cell, context = renderer.cell, renderer.context
+    for q, expected in zip(renderer.poses, full):
+        cell.set_positions(context, q)
+        cell.set_camera_poses(context, [X_WC])
+        np.testing.assert_array_equal(cell.render_depth(context, 0), expected)
+    # depth() shows every body again: the camera that sees both cells renders as before.
+    along = camera_transform(ALONG)
+    again = renderer.depth(along, renderer.poses[0], pooled=False)
+    assert culling.shown.all()
+    culling.show(seen)
+    cell.set_positions(context, renderer.poses[0])
+    cell.set_camera_poses(context, [along])
+    assert not np.array_equal(cell.render_depth(context, 0), again)  # culling it would be wrong
+
+
+def test_a_mask_that_hides_little_shows_every_body(line_2):
+    culling = line_2.renderer.culling(None)
+    mostly = np.ones_like(culling.shown)
+    mostly[0] = False
+    culling.show(mostly)
+    assert culling.shown.all()
+
+
+def test_cameras_computed_in_culled_chunks_equal_algorithm_1(line_2):
+    renderer = line_2.renderer
+    cameras = [CORNER, ALONG, CameraPose(name="c2", position=[6.0, 0.0, 2.28], yaw_deg=90.0,
+                                         pitch_deg=45.0, roll_deg=0.0)]
+    assert render_order(cameras) == [0, 2, 1]  # along x, the axis they spread most on
+    visibilities = renderer.compute_many(cameras[:1])
+    assert not renderer.culling().shown.all()  # the corner rendered culled
+    visibilities += renderer.compute_many(cameras[1:])
+    for camera, visibility in zip(cameras, visibilities):
+        X_WC = camera_transform(camera)
+        for p in range(0, len(renderer.poses), 5):
+            labels = line_2.reference_labels([X_WC], renderer.poses[p])
+            dense = np.zeros(visibility.words, dtype=np.uint64)
+            dense[visibility.first:visibility.first + visibility.covered.shape[1]] = \
+                visibility.covered[p]
+            np.testing.assert_array_equal(unpack(dense, len(labels)), labels == COVERED)
