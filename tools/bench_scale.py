@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 from figures import table, write_figures
-from make_line import write_line
+from make_line import CELL, write_line
 
 try:
     import psutil
@@ -79,17 +79,21 @@ def run_optimize(scenario: Path, out: Path, voxel_size: float, flags: list[str]
 
 
 def measure(cells: int, voxel_size: float, flags: list[str], folder: Path) -> dict:
-    """One line's figures."""
-    scenario, _ = write_line(cells, folder / f"line_{cells}_{voxel_size:g}")
+    """One line's figures (one cell: the default cell's own file)."""
+    scenario = (CELL if cells == 1
+                else write_line(cells, folder / f"line_{cells}_{voxel_size:g}")[0])
     out = folder / f"run_{cells}_{voxel_size:g}"
     wall, peak = run_optimize(scenario, out, voxel_size, flags)
     budgets = [line.split("budgets: ", 1)[1] for line in
                (out.parent / f"{out.name}.log").read_text().splitlines() if "budgets: " in line]
     pareto = json.loads((out / "pareto.json").read_text())
     selected = pareto["solutions"][pareto["selected"]]["uncovered_pct"]
-    manual = pareto["baselines"][0]["uncovered_pct"] if pareto["baselines"] else {}
+    manual = next((b["uncovered_pct"] for b in pareto["baselines"]
+                   if Path(b["file"]).name == f"manual_{pareto['cameras']}.yaml"), {})
     library = pareto["visibility_library"]
     return {"cells": cells, "cameras": pareto["cameras"], "voxel_size": voxel_size,
+            "population": int(flags[flags.index("--population") + 1]),
+            "generations": int(flags[flags.index("--generations") + 1]),
             "wall_s": wall, "peak_rss_mb": peak / 2**20,
             "cameras_rendered": library["misses"],
             "renders": pareto["renders"]["renders"],
@@ -112,10 +116,11 @@ def growth_exponent(rows: list[dict], key: str = "wall_s") -> float | None:
 
 def figures_table(rows: list[dict]) -> str:
     body = table(
-        ["line", "voxels", "cameras", "wall", "cameras rendered", "renders (reused)",
-         "peak memory", "library", "selected below manual"],
+        ["line", "voxels", "population x generations", "cameras", "wall", "cameras rendered",
+         "renders (reused)", "peak memory", "library", "selected below manual"],
         [[f"{r['cells']} cell" + ("s" if r["cells"] > 1 else ""), f"{100 * r['voxel_size']:g} cm",
-          str(r["cameras"]), f"{r['wall_s']:.0f} s", f"{r['cameras_rendered']:,}",
+          f"{r['population']} x {r['generations']}", str(r["cameras"]), f"{r['wall_s']:.0f} s",
+          f"{r['cameras_rendered']:,}",
           f"{r['renders']:,} ({r['renders_reused']:,})", f"{r['peak_rss_mb']:,.0f} MB",
           f"{r['library_cameras']:,} cameras, {r['library_mb']:,.0f} MB "
           f"({r['camera_kib']:,.0f} KiB each)",
@@ -130,12 +135,16 @@ def figures_table(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cells", type=int, nargs="+", default=[1, 2, 3, 6],
+    parser.add_argument("--cells", type=int, nargs="*", default=[1, 2, 3, 6],
                         help="line lengths to run at 5 cm")
     parser.add_argument("--no-fine", action="store_true",
                         help="leave out the default cell at 2 cm")
     parser.add_argument("--population", type=int, default=6)
     parser.add_argument("--generations", type=int, default=3)
+    parser.add_argument("--fine-population", type=int,
+                        help="the 2 cm run's population (default: --population)")
+    parser.add_argument("--fine-generations", type=int,
+                        help="the 2 cm run's generations (default: --generations)")
     parser.add_argument("--candidates", type=int,
                         help="default: optimize's, scaled to the cameras")
     parser.add_argument("--densify-cameras", type=int,
@@ -160,7 +169,11 @@ def main(argv: list[str] | None = None) -> int:
         folder = args.keep or Path(scratch)
         folder.mkdir(parents=True, exist_ok=True)
         for cells, voxel_size in runs:
-            rows.append(measure(cells, voxel_size, flags, folder))
+            fine = {"--population": args.fine_population,
+                    "--generations": args.fine_generations} if voxel_size == FINE else {}
+            run_flags = [str(fine.get(flags[i - 1]) or v) if i and flags[i - 1] in fine
+                         else v for i, v in enumerate(flags)]
+            rows.append(measure(cells, voxel_size, run_flags, folder))
             if not args.json:
                 print(json.dumps(rows[-1]), flush=True)
     budget = (f"population {args.population} x {args.generations} generations, "
