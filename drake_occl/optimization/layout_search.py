@@ -20,9 +20,12 @@ trial on the words that camera's old and new frusta reach only, with the scores
 of a full count.
 """
 
+from collections.abc import Callable
+
 import numpy as np
 
-from drake_occl.evaluation.camera_visibility import camera_key
+from drake_occl.config.layout import CameraPose
+from drake_occl.evaluation.camera_visibility import VisibilityLibrary, camera_key
 from drake_occl.optimization.camera_encoding import camera_distances
 from drake_occl.optimization.placement import CameraPlacementProblem
 
@@ -130,19 +133,8 @@ def greedy_swap(problem: CameraPlacementProblem, candidates: np.ndarray, num_cam
     library = problem.evaluator.library
     for _ in range(num_cameras):
         scorer = MoveScorer(problem, np.concatenate([np.empty(0), *chosen]), weights)
-        # The candidates in the library first, then those it gave up (a library that
-        # holds fewer than all of them), rendered again in batches of half of what it
-        # holds: same scores, same pick.
-        cameras = problem.layout(candidates.ravel()).cameras
-        stored = [k for k, camera in enumerate(cameras) if camera in library]
-        given_up = [k for k, camera in enumerate(cameras) if camera not in library]
-        batches = [stored] + [given_up[i:i + max(1, len(library) // 2)]
-                              for i in range(0, len(given_up), max(1, len(library) // 2))]
-        scores = np.empty(len(candidates))
-        for batch in batches:
-            library.ensure([cameras[k] for k in batch])
-            for k in batch:
-                scores[k] = scorer.score(np.concatenate(chosen + [candidates[k]]))
+        scores = _scores_in_batches(library, problem.layout(candidates.ravel()).cameras,
+                                    scorer, lambda k: np.concatenate(chosen + [candidates[k]]))
         chosen.append(candidates[int(np.argmin(scores))])
     return swap_search(problem, np.concatenate(chosen), candidates, weights, max_passes)
 
@@ -183,7 +175,26 @@ def relocated(problem: CameraPlacementProblem, x: np.ndarray, camera: int,
         return None
     trials = [np.concatenate([*cameras[:camera], c, *cameras[camera + 1:]]) for c in far]
     scorer = MoveScorer(problem, x)
-    return trials[int(np.argmin([scorer.score(t) for t in trials]))]
+    scores = _scores_in_batches(problem.evaluator.library,
+                                problem.layout(far.ravel()).cameras, scorer, trials.__getitem__)
+    return trials[int(np.argmin(scores))]
+
+
+def _scores_in_batches(library: VisibilityLibrary, cameras: list[CameraPose],
+                       scorer: MoveScorer, trial: Callable[[int], np.ndarray]) -> np.ndarray:
+    """(len(cameras),) float64: the score of trial(k), the layout with camera k, first for
+    the cameras the library holds, then for those it gave up (a library that holds
+    fewer than all of them), rendered again in batches of half of what it holds
+    rather than one by one: the same scores."""
+    stored = [k for k, camera in enumerate(cameras) if camera in library]
+    given_up = [k for k, camera in enumerate(cameras) if camera not in library]
+    step = max(1, len(library) // 2)
+    scores = np.empty(len(cameras))
+    for batch in [stored] + [given_up[i:i + step] for i in range(0, len(given_up), step)]:
+        library.ensure([cameras[k] for k in batch])
+        for k in batch:
+            scores[k] = scorer.score(trial(k))
+    return scores
 
 
 def refine(problem: CameraPlacementProblem, x: np.ndarray, new_cameras: int
