@@ -30,6 +30,8 @@ import numpy as np
 from figures import table, write_figures
 from make_line import CELL, write_line
 
+from drake_occl.common.atomic_files import write_atomic
+
 try:
     import psutil
 except ImportError:  # the fallback: the largest child's peak
@@ -153,6 +155,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="default: optimize's, scaled to the cameras")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--add-rows", type=Path, nargs="+", default=[],
+                        help="rows.json files of earlier runs (--keep) to put in the table "
+                             "too, marked as such")
     parser.add_argument("--keep", type=Path,
                         help="keep the lines, runs and logs in this folder (default: a "
                              "temporary one)")
@@ -174,8 +179,12 @@ def main(argv: list[str] | None = None) -> int:
             run_flags = [str(fine.get(flags[i - 1]) or v) if i and flags[i - 1] in fine
                          else v for i, v in enumerate(flags)]
             rows.append(measure(cells, voxel_size, run_flags, folder))
+            if args.keep:
+                write_atomic(args.keep / "rows.json", json.dumps(rows, indent=1) + "\n")
             if not args.json:
                 print(json.dumps(rows[-1]), flush=True)
+    earlier = [dict(row, earlier=str(path)) for path in args.add_rows
+               for row in json.loads(path.read_text())]
     budget = (f"population {args.population} x {args.generations} generations, "
               f"{args.workers} worker(s), 4 cameras per cell, "
               + ("library / densify / refinement cameras "
@@ -184,8 +193,13 @@ def main(argv: list[str] | None = None) -> int:
                  else "optimize's budgets, scaled to the cameras ("
                  + "; ".join(f"{r['cells']} x {100 * r['voxel_size']:g} cm: {r['budgets']}"
                              for r in rows) + ")"))
-    left_out = [f"{n} cells" for n in (1, 2, 3, 6) if n not in args.cells]
-    write_figures("bench_scale", figures_table(rows), f"; one fixed budget: {budget}"
+    left_out = [f"{n} cells" for n in (1, 2, 3, 6)
+                if n not in args.cells + [r["cells"] for r in earlier]]
+    write_figures("bench_scale", figures_table(rows + earlier),
+                  f"; one fixed budget: {budget}"
+                  + "".join(f"; the {r['cells']} cell {100 * r['voxel_size']:g} cm row "
+                            f"({r['population']} x {r['generations']}, {r['budgets']}) "
+                            "from an earlier run" for r in earlier)
                   + (f"; not run: {', '.join(left_out)}" if left_out else ""))
     if args.json:
         print(json.dumps({"rows": rows, "wall_exponent": growth_exponent(rows),

@@ -215,21 +215,24 @@ class VisibilityRenderer:
         cells both cost more than the render itself. The images are the same as
         camera by camera with every body."""
         cameras = list(cameras)
+        X_WCs = [camera_transform(camera) for camera in cameras]
+        inside = [self.bodies(camera.sensor).inside(X_WC)
+                  for camera, X_WC in zip(cameras, X_WCs)]
         out: list[CameraVisibility | None] = [None] * len(cameras)
         order = render_order(cameras)
-        for start in range(0, len(order), RENDER_CHUNK):
-            chunk = order[start:start + RENDER_CHUNK]
-            thresholds = self._render_thresholds([cameras[i] for i in chunk])
+        for chunk in (order[k:k + RENDER_CHUNK] for k in range(0, len(order), RENDER_CHUNK)):
+            thresholds = self._render_thresholds([cameras[i] for i in chunk],
+                                                 [X_WCs[i] for i in chunk],
+                                                 [inside[i] for i in chunk])
             for i, images in zip(chunk, thresholds):
                 out[i] = self._pack(cameras[i], images)
         return typing.cast(list[CameraVisibility], out)
 
-    def _render_thresholds(self, cameras: list[CameraPose]) -> list[list[Any]]:
+    def _render_thresholds(self, cameras: list[CameraPose], X_WCs: list[RigidTransform],
+                           inside: list[NDArray[np.bool_]]) -> list[list[Any]]:
         """Per camera, per pose: the depth_thresholds of its pooled image, or the
-        index of the earlier pose whose image it shares (FrustumBodies)."""
-        X_WCs = [camera_transform(camera) for camera in cameras]
-        inside = [self.bodies(camera.sensor).inside(X_WC)
-                  for camera, X_WC in zip(cameras, X_WCs)]
+        index of the earlier pose whose image it shares (FrustumBodies).
+        ``inside``: per camera, FrustumBodies.inside of its X_WC, (P, B) bool."""
         firsts = [same_view_groups(self.bodies(camera.sensor).view_keys(X_WC, seen))
                   for camera, X_WC, seen in zip(cameras, X_WCs, inside)]
         images: list[list[Any]] = [[None] * len(self.poses) for _ in cameras]
@@ -240,7 +243,7 @@ class VisibilityRenderer:
             cell, context = self._cell_of(sensor)
             model = cell.camera_models[0]
             self.culling(sensor).show(np.any([inside[i].any(axis=0) for i in members],
-                                                 axis=0))
+                                             axis=0))
             for p, q in enumerate(self.poses):
                 if any(firsts[i][p] == p for i in members):
                     cell.set_positions(context, q)
@@ -260,6 +263,9 @@ class VisibilityRenderer:
         pixels, depths = self._pixels[:, 0], self._depths[:, 0]
         in_frustum = np.zeros(self.words, dtype=np.uint64)
         _pack_in_frustum(pixels, in_frustum)
+        # Each pose tests the voxels in the frustum only: in a line, a fifth of them.
+        visible = np.flatnonzero(pixels >= 0)
+        pixels, depths = pixels[visible], depths[visible]
         covered = np.zeros((len(self.poses), self.words), dtype=np.uint64)
         reused = 0
         for p, image in enumerate(thresholds):
@@ -267,7 +273,7 @@ class VisibilityRenderer:
                 covered[p] = covered[image]
                 reused += 1
             else:
-                _pack_covered(pixels, depths, image, covered[p])
+                _pack_covered(visible, pixels, depths, image, covered[p])
         self.renders += len(self.poses) - reused
         self.renders_reused += reused
         return CameraVisibility.from_dense(in_frustum, covered, reused)
@@ -294,12 +300,13 @@ def _pack_in_frustum(pixels, words):
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _pack_covered(pixels, depths, thresholds, words):
-    """Sets bit i of ``words`` where voxel i lies in front of the measured surface."""
+def _pack_covered(voxels, pixels, depths, thresholds, words):
+    """Sets bit voxels[k] of ``words`` where that voxel (at image pixel pixels[k] and
+    depth depths[k]) lies in front of the measured surface."""
     words[:] = 0
-    for i in range(pixels.size):
-        p = pixels[i]
-        if p >= 0 and depths[i] <= thresholds[p]:
+    for k in range(voxels.size):
+        if depths[k] <= thresholds[pixels[k]]:
+            i = voxels[k]
             words[i >> 6] |= np.uint64(1) << np.uint64(i & 63)
 
 
@@ -383,9 +390,14 @@ class VisibilityLibrary:
 
     def _make_room(self, size: int, keep: set) -> None:
         """Gives up least recently used blocks not in ``keep`` until ``size`` words
-        fit, then moves the stored blocks together at the arena's start."""
+        fit, and an eighth of the arena with them where that holds four such
+        blocks or more (moving the blocks costs a pass over the arena: the headroom
+        spreads it over the next cameras), then moves the stored blocks together at
+        the arena's start."""
+        headroom = self.arena.size // 8
+        room = size + (headroom if headroom >= 4 * size else 0)
         for old in list(self._slots):  # least recently used first
-            if self._live + size <= self.arena.size:
+            if self._live + room <= self.arena.size:
                 break
             if old not in keep:
                 slot = self._slots.pop(old)
