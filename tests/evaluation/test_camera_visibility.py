@@ -256,3 +256,26 @@ def test_cameras_rendered_together_pose_by_pose_equal_algorithm_1(default_cell):
             dense[visibility.first:visibility.first + visibility.covered.shape[1]] = \
                 visibility.covered[p]
             np.testing.assert_array_equal(unpack(dense, len(labels)), labels == COVERED)
+
+
+def test_a_full_library_compacts_once_for_many_cameras():
+    """Once full, making room frees an eighth of the arena too: the next cameras
+    store without moving every block again, and the stored sets stay exact."""
+    def compute_many(cameras):
+        return [CameraVisibility.from_dense(np.full(1, c.yaw_deg, np.uint64),
+                                            np.full((1, 1), c.pitch_deg, np.uint64))
+                for c in cameras]
+
+    per_camera = 2 * 8  # one in-frustum word + one pose's covered word
+    library = VisibilityLibrary(compute_many, max_bytes=64 * per_camera, min_capacity=1)
+    compactions = []
+    make_room = library._make_room
+    library._make_room = lambda size, keep: (compactions.append(size), make_room(size, keep))
+    placement = type("P", (), {"height": 2.0, "roll_deg": 0.0})
+    for k in range(1, 201):
+        camera = layout_from_vector(placement, [0, 0, k, k]).cameras[0]
+        slot = library.slots([camera])[0]
+        assert library.row(slot, 0)[0] == k and library.row(slot, 1)[0] == k
+    assert library.evictions == 200 - len(library)
+    # 64 fit; each compaction frees 8 slots more than the one camera it stores.
+    assert len(compactions) <= (200 - 64) // 8 + 1
