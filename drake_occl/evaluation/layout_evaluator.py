@@ -322,7 +322,8 @@ class LayoutEvaluator:
         wanted = [camera, *cameras[index:index + 1]]
         slots = self.library.slots(wanted)
         new, old = int(slots[0]), int(slots[1]) if len(slots) > 1 else -1
-        uncovered, critical = {}, {}
+        uncovered: dict[str, float] = {}
+        critical: dict[str, dict[str, float]] = {}
         for pose_set in self.pose_sets(names):
             indices = pose_set.indices
             covered = counts.moved_volumes(self.library, old, new, self.weights, indices)
