@@ -58,7 +58,8 @@ ComputeMany = Callable[[list["CameraPose"]], list["CameraVisibility"]]
 PoseIndices = Sequence[int] | NDArray[np.int64]
 
 # Cameras rendered together, pose by pose (VisibilityRenderer.compute_many): their
-# per-pose thresholds, at detection resolution, take a few MB.
+# per-pose thresholds at detection resolution take 16 x poses x pixels x 4 bytes
+# (13 MB for the default cell's 21 poses at 116 x 87).
 RENDER_CHUNK = 16
 # The library's default memory limit [bytes] (OptimizerConfig.library_mb's default).
 DEFAULT_LIBRARY_BYTES = int(DEFAULT_LIBRARY_MB * 2**20)
@@ -183,7 +184,8 @@ class VisibilityRenderer:
         the scenario's camera) at X_WC, robots at ``q``; the rendered
         (rendered_height, rendered_width) image when not ``pooled``."""
         cell, context = self._cell_of(sensor)
-        self.culling(sensor).show()
+        if (sensor or "") in self._culling:  # every body again; poses stay settable
+            self._culling[sensor or ""].show()
         cell.set_camera_poses(context, [X_WC])
         cell.set_positions(context, q)
         depth = cell.render_depth(context, 0)

@@ -8,7 +8,11 @@ the depth range) in every pose can add nothing to the depth image: it is in fron
 of no geometry that is in range. So :class:`RenderCulling` takes the perception
 role of those bodies' geometries away in the rendering context while a batch of
 cameras renders, and gives it back afterwards; the depth images are the same, bit
-for bit (tests/evaluation/test_render_culling.py).
+for bit (tests/evaluation/test_render_culling.py). A body given its role back is drawn
+after the others: where two geometries' visible faces lie in one plane over the same
+pixels (z-fighting), the order could pick the other face's depth in the last bits; the
+cells here have no such faces, and the tests compare renders after a cull with those
+before any.
 """
 
 from __future__ import annotations

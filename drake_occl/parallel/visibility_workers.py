@@ -71,9 +71,9 @@ def _dask_compute(cameras, spec):
 
 def _chunks(cameras: list, workers: int) -> tuple[list[list], list[int]]:
     """(chunks, order): the cameras in render_order, in chunks of at most
-    RENDER_CHUNK and as many as the workers at least: a worker renders a chunk of
-    neighbours together (VisibilityRenderer.compute_many). ``order``: the index in
-    ``cameras`` of each camera of the chunks, in turn."""
+    RENDER_CHUNK, of len(cameras) / workers rounded up when that is less: a worker
+    renders a chunk of neighbours together (VisibilityRenderer.compute_many).
+    ``order``: the index in ``cameras`` of each camera of the chunks, in turn."""
     from drake_occl.evaluation.camera_visibility import RENDER_CHUNK, render_order
     order = render_order(cameras)
     size = max(1, min(RENDER_CHUNK, -(-len(cameras) // max(1, workers))))

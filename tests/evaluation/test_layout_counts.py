@@ -99,7 +99,6 @@ def test_moved_figures_of_the_default_cell_equal_its_layout_figures():
         evaluator.layout_figures(Layout([cameras[7]]))
 
 
-
 def test_a_move_between_blocks_far_apart_counts_only_their_words():
     """Two narrow blocks at the grid's ends, a region in the gap between them and one
     under the new block: the region in the gap keeps its ratio (reaches is False, and

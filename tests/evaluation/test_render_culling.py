@@ -38,10 +38,12 @@ def test_a_culled_render_equals_the_full_render_bit_for_bit(line_2):
         cell.set_positions(context, q)
         cell.set_camera_poses(context, [X_WC])
         np.testing.assert_array_equal(cell.render_depth(context, 0), expected)
-    # depth() shows every body again: the camera that sees both cells renders as before.
+    # depth() shows every body again, drawn after the others now: the same images.
+    assert [np.array_equal(renderer.depth(X_WC, q, pooled=False), expected)
+            for q, expected in zip(renderer.poses, full)] == [True] * len(full)
+    assert culling.shown.all()
     along = camera_transform(ALONG)
     again = renderer.depth(along, renderer.poses[0], pooled=False)
-    assert culling.shown.all()
     culling.show(seen)
     cell.set_positions(context, renderer.poses[0])
     cell.set_camera_poses(context, [along])
