@@ -135,6 +135,12 @@ def figures_table(rows: list[dict]) -> str:
     return body
 
 
+def _command(argv: list[str]) -> str:
+    """The script's arguments as a row records them: --keep and its folder left out."""
+    kept = [a for i, a in enumerate(argv) if a != "--keep" and (i == 0 or argv[i - 1] != "--keep")]
+    return " ".join(kept)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cells", type=int, nargs="*", default=[1, 2, 3, 6],
@@ -157,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--add-rows", type=Path, nargs="+", default=[],
                         help="rows.json files of earlier runs (--keep) to put in the table "
-                             "too, marked as such")
+                             "too, with the command of each")
     parser.add_argument("--keep", type=Path,
                         help="keep the lines, runs and logs in this folder (default: a "
                              "temporary one)")
@@ -178,28 +184,28 @@ def main(argv: list[str] | None = None) -> int:
                     "--generations": args.fine_generations} if voxel_size == FINE else {}
             run_flags = [str(fine.get(flags[i - 1]) or v) if i and flags[i - 1] in fine
                          else v for i, v in enumerate(flags)]
-            rows.append(measure(cells, voxel_size, run_flags, folder))
+            rows.append(dict(measure(cells, voxel_size, run_flags, folder),
+                             command=_command(sys.argv[1:] if argv is None else argv)))
             if args.keep:
                 write_atomic(args.keep / "rows.json", json.dumps(rows, indent=1) + "\n")
             if not args.json:
                 print(json.dumps(rows[-1]), flush=True)
-    earlier = [dict(row, earlier=str(path)) for path in args.add_rows
-               for row in json.loads(path.read_text())]
-    budget = (f"population {args.population} x {args.generations} generations, "
-              f"{args.workers} worker(s), 4 cameras per cell, "
+    earlier = [row for path in args.add_rows for row in json.loads(path.read_text())]
+    shown = rows + earlier
+    budget = ("population x generations as in the table, 4 cameras per cell, "
               + ("library / densify / refinement cameras "
                  + " / ".join(str(v) for v in given.values())
                  if any(v is not None for v in given.values())
                  else "optimize's budgets, scaled to the cameras ("
                  + "; ".join(f"{r['cells']} x {100 * r['voxel_size']:g} cm: {r['budgets']}"
-                             for r in rows) + ")"))
+                             for r in shown) + ")")
+              + (f", {args.workers} worker(s)" if rows else ""))
     left_out = [f"{n} cells" for n in (1, 2, 3, 6)
-                if n not in args.cells + [r["cells"] for r in earlier]]
-    write_figures("bench_scale", figures_table(rows + earlier),
-                  f"; one fixed budget: {budget}"
-                  + "".join(f"; the {r['cells']} cell {100 * r['voxel_size']:g} cm row "
-                            f"({r['population']} x {r['generations']}, {r['budgets']}) "
-                            "from an earlier run" for r in earlier)
+                if n not in [r["cells"] for r in shown if r["voxel_size"] == COARSE]]
+    write_figures("bench_scale", figures_table(shown), f"; {budget}"
+                  + ("; rows from earlier runs: " + ", ".join(
+                      sorted({f"`python tools/bench_scale.py {r['command']}`" for r in earlier}))
+                     if earlier else "")
                   + (f"; not run: {', '.join(left_out)}" if left_out else ""))
     if args.json:
         print(json.dumps({"rows": rows, "wall_exponent": growth_exponent(rows),
