@@ -200,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
                  + "; ".join(f"{r['cells']} x {100 * r['voxel_size']:g} cm: {r['budgets']}"
                              for r in shown) + ")")
               + (f", {args.workers} worker(s)" if rows else ""))
-    left_out = [f"{n} cells" for n in (1, 2, 3, 6)
+    left_out = [f"{n} cell{'s' * (n > 1)}" for n in (1, 2, 3, 6)
                 if n not in [r["cells"] for r in shown if r["voxel_size"] == COARSE]]
     write_figures("bench_scale", figures_table(shown), f"; {budget}"
                   + ("; rows from earlier runs: " + ", ".join(

@@ -1,0 +1,50 @@
+"""tools/bench_scale.py: the growth exponent, the table and the rows of earlier runs."""
+
+import json
+
+import pytest
+
+from tests.cells import load_tool
+
+
+def row(cells, voxel_size, wall_s, **extra):
+    return {"cells": cells, "cameras": 4 * cells, "voxel_size": voxel_size,
+            "population": 20, "generations": 20, "wall_s": wall_s,
+            "peak_rss_mb": 1000.0 * cells ** 0.5, "cameras_rendered": 100 * cells,
+            "renders": 2100 * cells, "renders_reused": 10, "library_cameras": 100 * cells,
+            "library_mb": 50.0 * cells, "camera_kib": 512.0, "budgets": "x",
+            "below_manual_pct": {"ready": 20.0, "one_moves": 18.0}, **extra}
+
+
+def test_the_growth_exponent_is_the_slope_over_the_5_cm_lines_only():
+    bench = load_tool("bench_scale")
+    rows = [row(n, 0.05, 100.0 * n ** 1.5) for n in (1, 2, 3, 6)] + [row(1, 0.02, 1e6)]
+    assert bench.growth_exponent(rows) == pytest.approx(1.5)
+    assert bench.growth_exponent(rows, "peak_rss_mb") == pytest.approx(0.5)
+    assert bench.growth_exponent(rows[-2:]) is None  # one 5 cm line: no slope
+
+
+def test_the_table_lists_lines_by_length_then_the_2_cm_cell():
+    bench = load_tool("bench_scale")
+    text = bench.figures_table([row(6, 0.05, 900.0), row(1, 0.02, 1500.0),
+                                row(1, 0.05, 100.0)])
+    lines = [line for line in text.splitlines() if line.startswith("| 1 cell") or
+             line.startswith("| 6 cells")]
+    assert [line.split(" | ")[:2] for line in lines] == [
+        ["| 1 cell", "5 cm"], ["| 6 cells", "5 cm"], ["| 1 cell", "2 cm"]]
+    assert "20.0 / 18.0 %" in lines[0]
+
+
+def test_earlier_rows_join_the_table_with_their_command(tmp_path, monkeypatch):
+    bench = load_tool("bench_scale")
+    assert bench._command(["--cells", "1", "--keep", "/tmp/x", "--workers", "2"]) == \
+        "--cells 1 --workers 2"
+    written = {}
+    monkeypatch.setattr(bench, "write_figures",
+                        lambda name, body, note: written.update(body=body, note=note))
+    earlier = tmp_path / "rows.json"
+    earlier.write_text(json.dumps([row(3, 0.05, 500.0, command="--cells 3 --workers 2")]))
+    assert bench.main(["--cells", "--no-fine", "--add-rows", str(earlier)]) == 0
+    assert "| 3 cells | 5 cm |" in written["body"]
+    assert "`python tools/bench_scale.py --cells 3 --workers 2`" in written["note"]
+    assert "not run: 1 cell, 2 cells, 6 cells" in written["note"]
