@@ -227,7 +227,7 @@ class VisibilityRenderer:
                                                  [X_WCs[i] for i in chunk],
                                                  [inside[i] for i in chunk])
             for i, images in zip(chunk, thresholds):
-                out[i] = self._pack(cameras[i], images)
+                out[i] = self._pack(cameras[i], X_WCs[i], images)
         return typing.cast(list[CameraVisibility], out)
 
     def _render_thresholds(self, cameras: list[CameraPose], X_WCs: list[RigidTransform],
@@ -258,10 +258,12 @@ class VisibilityRenderer:
                                                     model, self.tolerance)
         return images
 
-    def _pack(self, camera: CameraPose, thresholds: list[Any]) -> CameraVisibility:
-        """Packs one camera's sets from its per-pose thresholds (_render_thresholds)."""
+    def _pack(self, camera: CameraPose, X_WC: RigidTransform, thresholds: list[Any]
+              ) -> CameraVisibility:
+        """Packs the sets of one camera at X_WC from its per-pose thresholds
+        (_render_thresholds)."""
         model = self.model(camera.sensor)
-        project_voxels(self.grid, model, [camera_transform(camera)], self._pixels, self._depths)
+        project_voxels(self.grid, model, [X_WC], self._pixels, self._depths)
         pixels, depths = self._pixels[:, 0], self._depths[:, 0]
         in_frustum = np.zeros(self.words, dtype=np.uint64)
         _pack_in_frustum(pixels, in_frustum)
