@@ -33,6 +33,29 @@ def test_a_line_of_two_cells_loads_with_each_cell_renamed_and_shifted(line_2):
     assert [c.position[0] for c in layout.cameras[4:]] == [4.0, 8.0, 8.0, 4.0]
 
 
+@pytest.mark.parametrize("span", [0.0, 4.0, 8.0, 11.9, 12.0, 20.0, 44.0])
+def test_the_floor_is_laid_in_as_few_overlapping_tiles_as_cover_the_line(span):
+    make_line = load_tool("make_line")
+    shifts = make_line.floor_shifts(12.0, span)
+    assert shifts[0] == 0.0 and shifts[-1] == pytest.approx(span)
+    gaps = np.diff(shifts)
+    # Neighbouring 12 m tiles overlap by OVERLAP at least: no crack between them...
+    assert np.all(12.0 - gaps >= make_line.OVERLAP - 1e-9)
+    # ...and one tile fewer could not: its gaps would be too long.
+    assert len(shifts) == 1 or span / (len(shifts) - 2 or 1e-12) > 12.0 - make_line.OVERLAP
+
+
+def test_a_line_has_one_floor_in_tiles_not_a_floor_per_cell(line_2, tmp_path):
+    line = load_scenario(filename=line_2[0])
+    floors = [d.add_model.name for d in line.directives
+              if d.add_model and "floor" in d.add_model.name]
+    assert floors == ["floor_1", "floor_2"]  # tiles at 0 and 4 m: two 12 m slabs
+    six = load_scenario(filename=load_tool("make_line").write_line(6, tmp_path)[0])
+    welds = {d.add_weld.child: d.add_weld.X_PC.translation[0] for d in six.directives
+             if d.add_weld and "floor" in d.add_weld.child}
+    assert welds == {"floor_1::base": 0.0, "floor_2::base": 10.0, "floor_3::base": 20.0}
+
+
 def test_every_cell_of_the_line_takes_the_cells_poses(line_2):
     line = LayoutEvaluator(load_scenario(filename=line_2[0], voxel_size=0.1))
     cell = LayoutEvaluator(load_scenario(filename=ROOT / "scenarios" / "three_arm_cell.yaml",

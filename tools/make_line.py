@@ -7,11 +7,17 @@ cell's times N) and critical regions cover every cell. The line's scenarios are 
 cell's, pose for pose: the cell's poses are resolved (random ones drawn as the cell
 file says) and written as named poses in which every cell's robots take the
 positions the cell's robots have there, so the line moves as one and a camera of
-cell k sees the poses of the cell. ``DIR/layouts/manual_<4N>.yaml`` replicates the
+cell k sees the poses of the cell. The shop floor is one for the whole line: the
+cell's ``floor`` model (``--shared``) is laid as tiles ``floor_<j>`` spread
+evenly from the first cell's place to the last's, as few as cover that span with
+an overlap of at least OVERLAP, not once per cell (the cell's floor reaches far
+beyond its work space, and N stacked copies make every camera draw the floor
+several times). ``DIR/layouts/manual_<4N>.yaml`` replicates the
 cell's manual layout per cell: the expert baseline that ``optimize`` warm-starts
 from and ``report`` compares with.
 
     python tools/make_line.py --cells N --out DIR [--cell FILE] [--manual FILE]
+                              [--shared NAME ...]
 
 writes ``DIR/line_<N>.yaml`` and ``DIR/layouts/manual_<count>.yaml`` (atomically).
 """
@@ -25,6 +31,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from pydrake.geometry import CalcObb, Role
 
 from drake_occl.assets.poses import scenario_poses
 from drake_occl.common.atomic_files import write_atomic
@@ -36,6 +43,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CELL = ROOT / "scenarios" / "three_arm_cell.yaml"
 MANUAL = ROOT / "scenarios" / "layouts" / "manual_4.yaml"
 WORLD = "world"
+SHARED = ["floor"]
+OVERLAP = 0.1  # [m] the least overlap of two floor tiles: no crack between them
 
 
 @dataclasses.dataclass
@@ -105,6 +114,68 @@ def _shifted_directives(directives: list[dict], prefix: str, dx: float, source: 
     return out
 
 
+def _model_of(directive: dict) -> str:
+    """The model an ``add_model`` adds or an ``add_weld`` welds (its child's)."""
+    if "add_model" in directive:
+        return directive["add_model"]["name"]
+    return directive["add_weld"]["child"].split("::")[0]
+
+
+def _x_extent(cell, model: str, source: Path) -> tuple[float, float]:
+    """[lo, hi] along world x [m] of the visual geometry of ``model`` in the cell,
+    from each geometry's bounding box (Drake's CalcObb)."""
+    plant, inspector = cell.plant, cell.scene_graph.model_inspector()
+    context = plant.CreateDefaultContext()
+    lo, hi = np.inf, -np.inf
+    for index in plant.GetBodyIndices(plant.GetModelInstanceByName(model)):
+        body = plant.get_body(index)
+        frame = plant.GetBodyFrameIdIfExists(index)
+        for geometry in [] if frame is None else inspector.GetGeometries(frame, Role.kPerception):
+            obb = CalcObb(inspector.GetShape(geometry))
+            if obb is None:
+                raise SystemExit(f"{source}: model '{model}': --shared models need bounded "
+                                 "geometry (a half space has no extent)")
+            X_WO = (plant.EvalBodyPoseInWorld(context, body)
+                    @ inspector.GetPoseInFrame(geometry) @ obb.pose())
+            reach = float(np.abs(X_WO.rotation().matrix()[0]) @ obb.half_width())
+            lo = min(lo, X_WO.translation()[0] - reach)
+            hi = max(hi, X_WO.translation()[0] + reach)
+    if lo > hi:
+        raise SystemExit(f"{source}: model '{model}': --shared models need visual geometry")
+    return lo, hi
+
+
+def floor_shifts(length: float, span: float) -> list[float]:
+    """The x shifts [m] of the tiles of a shared model ``length`` long that cover
+    from the first cell's place to the last's, ``span`` apart: as few as leave at
+    least OVERLAP between neighbours, spread evenly."""
+    if span <= 0:
+        return [0.0]
+    if length <= OVERLAP:
+        raise SystemExit(f"--shared: a model {length:g} m long cannot tile a line")
+    tiles = 1 + int(np.ceil(span / (length - OVERLAP) - 1e-9))
+    return [float(x) for x in np.linspace(0.0, span, tiles)]
+
+
+def _shared_directives(directives: list[dict], shared: list[str], shifts: list[float],
+                       source: Path) -> list[dict]:
+    """The shared models' directives, once per tile: ``<name>_<j>`` shifted by
+    shifts[j - 1] along x."""
+    out = []
+    for j, dx in enumerate(shifts, start=1):
+        for directive in directives:
+            name = _model_of(directive)
+            if name in shared:
+                tile = _shifted_directives([directive], "", dx, source)[0]
+                if "add_model" in tile:
+                    tile["add_model"]["name"] = f"{name}_{j}"
+                else:
+                    tile["add_weld"]["child"] = tile["add_weld"]["child"].replace(
+                        name + "::", f"{name}_{j}::", 1)
+                out.append(tile)
+    return out
+
+
 def _shifted_box(box: dict, prefix: str, dx: float) -> dict:
     """A critical region of cell ``prefix``: renamed, shifted by dx along x."""
     box = copy.deepcopy(box)
@@ -119,9 +190,11 @@ def cell_prefix(k: int) -> str:
     return f"c{k}_"
 
 
-def line_scenario(cell_file: Path, cells: int) -> tuple[str, float]:
+def line_scenario(cell_file: Path, cells: int, shared: list[str] | None = None
+                  ) -> tuple[str, float]:
     """The YAML text of a line of ``cells`` copies of ``cell_file``, and the cells'
-    pitch along x [m] (the cell's work space length)."""
+    pitch along x [m] (the cell's work space length). ``shared``: the models laid
+    as tiles under the whole line (default SHARED, those of it the cell has)."""
     data = yaml.load(cell_file.read_text(), Loader=_Loader)
     scenario = load_scenario(filename=cell_file)
     lo, hi = scenario.workspace.min, scenario.workspace.max
@@ -148,9 +221,25 @@ def line_scenario(cell_file: Path, cells: int) -> tuple[str, float]:
             named.setdefault(name, line_pose(pose.q))
             names.append(name)
         line_scenarios.append({"name": entry.name, "aggregate": entry.aggregate, "poses": names})
-    directives = [d for k in range(1, cells + 1)
-                  for d in _shifted_directives(data["directives"], cell_prefix(k),
-                                               (k - 1) * pitch, cell_file)]
+    names = {_model_of(d) for d in data["directives"] if "add_model" in d}
+    if shared is None:
+        shared = [name for name in SHARED if name in names]
+    for name in shared:
+        if name not in names:
+            raise SystemExit(f"--shared: {cell_file} has no model '{name}'")
+        if any(d["add_weld"]["parent"].split("::")[0] == name
+               for d in data["directives"] if "add_weld" in d):
+            raise SystemExit(f"--shared: {cell_file}: a model is welded to '{name}'; "
+                             "only models welded to the world can be shared")
+    own = [d for d in data["directives"] if _model_of(d) not in shared]
+    directives = [d for name in shared
+                  for d in _shared_directives(
+                      data["directives"], [name],
+                      floor_shifts(np.subtract(*_x_extent(cell, name, cell_file)[::-1]),
+                                   (cells - 1) * pitch), cell_file)]
+    directives += [d for k in range(1, cells + 1)
+                   for d in _shifted_directives(own, cell_prefix(k), (k - 1) * pitch,
+                                                cell_file)]
     workspace = dict(data["workspace"])
     workspace["max"] = [lo[0] + cells * pitch, *hi[1:]]
     placement = dict(data["placement"])
@@ -171,7 +260,8 @@ def line_scenario(cell_file: Path, cells: int) -> tuple[str, float]:
     }
     header = (f"# A line of {cells} copies of {cell_file.name} along x, {pitch:g} m apart "
               f"(python tools/make_line.py --cells {cells}):\n# cell k's models are "
-              "c<k>_<name>; every cell's robots take the cell's poses together.\n")
+              "c<k>_<name>, the shared floor's tiles <name>_<j>; every cell's robots take the "
+              "cell's poses together.\n")
     text = yaml.dump(line, Dumper=_Dumper, sort_keys=False, default_flow_style=None, width=100)
     return header + text, pitch
 
@@ -186,13 +276,13 @@ def line_layout(manual: Layout, cells: int, pitch: float) -> Layout:
     return Layout(cameras=cameras)
 
 
-def write_line(cells: int, out: Path, cell_file: Path = CELL, manual_file: Path = MANUAL
-               ) -> tuple[Path, Path]:
+def write_line(cells: int, out: Path, cell_file: Path = CELL, manual_file: Path = MANUAL,
+               shared: list[str] | None = None) -> tuple[Path, Path]:
     """Writes ``out/line_<cells>.yaml`` and ``out/layouts/manual_<count>.yaml``;
     returns their paths."""
     if cells < 1:
         raise SystemExit(f"--cells: expected at least 1, got {cells}")
-    text, pitch = line_scenario(cell_file, cells)
+    text, pitch = line_scenario(cell_file, cells, shared)
     layout = line_layout(load_layout(manual_file), cells, pitch)
     scenario_path = out / f"line_{cells}.yaml"
     layout_path = out / "layouts" / f"manual_{len(layout.cameras)}.yaml"
@@ -210,8 +300,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cell", type=Path, default=CELL, help="the cell's scenario file")
     parser.add_argument("--manual", type=Path, default=MANUAL,
                         help="the cell's manual layout, replicated per cell")
+    parser.add_argument("--shared", nargs="*", default=None, metavar="NAME",
+                        help="models laid once under the whole line, as tiles (default: "
+                        "the cell's 'floor'; none when given without names)")
     args = parser.parse_args(argv)
-    scenario_path, layout_path = write_line(args.cells, args.out, args.cell, args.manual)
+    scenario_path, layout_path = write_line(args.cells, args.out, args.cell, args.manual,
+                                            args.shared)
     print(f"{scenario_path}\n{layout_path}")
     return 0
 
