@@ -48,3 +48,13 @@ def test_earlier_rows_join_the_table_with_their_command(tmp_path, monkeypatch):
     assert "| 3 cells | 5 cm |" in written["body"]
     assert "`python tools/bench_scale.py --cells 3 --workers 2`" in written["note"]
     assert "not run: 1 cell, 2 cells, 6 cells" in written["note"]
+
+
+def test_memory_is_sampled_as_the_resident_and_the_proportional_sets_of_the_tree():
+    import psutil
+    bench = load_tool("bench_scale")
+    process = psutil.Process()
+    rss, pss = bench._tree_memory(process, True)
+    # PSS splits the pages this process shares (its libraries): never more than RSS.
+    assert 0 < pss <= rss
+    assert bench._tree_memory(process, False)[1] == 0

@@ -4,8 +4,11 @@ For each line (tools/make_line.py: N copies of scenarios/three_arm_cell.yaml alo
 x, 4N cameras, the manual layout replicated per cell as the warm start) it runs
 ``drake-occl optimize`` as a subprocess at one fixed budget (the flags below, the
 same for every N) and reports its wall time, the cameras rendered, the depth images
-rendered and reused, the peak resident memory of the process and its workers
-(psutil, sampled every 0.1 s; else the largest child's ru_maxrss), the library's
+rendered and reused, the peak memory of the process and its workers (psutil,
+sampled every 0.1 s; else the largest child's ru_maxrss) twice: as the sum of their
+resident sets (RSS, which counts the pages they share, Drake's, VTK's and LLVM's
+libraries, once per process) and as the sum of their proportional sets (PSS, each
+shared page split among its sharers: what the machine holds for them), the library's
 size, and the selected layout against the replicated manual one. The growth
 exponent is the slope of log(wall time) against log(N) over the 5 cm lines (1: cost
 linear in the line's length). Left out, the library, densify and refinement budgets
@@ -39,37 +42,43 @@ except ImportError:  # the fallback: the largest child's peak
 
 COARSE, FINE = 0.05, 0.02
 SAMPLE_S = 0.1
+PSS_EVERY = 5  # samples: reading a process's smaps takes milliseconds
 
 
-def _tree_rss(process) -> int:
-    """Resident memory of a process and all its children [bytes] (0 once gone)."""
+def _tree_memory(process, pss: bool) -> tuple[int, int]:
+    """(RSS, PSS) of a process and all its children [bytes], summed (PSS 0 unless
+    ``pss``; both 0 once gone)."""
     try:
         members = [process, *process.children(recursive=True)]
     except psutil.Error:
-        return 0
-    total = 0
+        return 0, 0
+    rss = proportional = 0
     for member in members:
         try:
-            total += member.memory_info().rss
-        except psutil.Error:
+            rss += member.memory_info().rss
+            proportional += member.memory_full_info().pss if pss else 0
+        except (psutil.Error, AttributeError):  # gone, or no PSS on this system
             pass
-    return total
+    return rss, proportional
 
 
 def run_optimize(scenario: Path, out: Path, voxel_size: float, flags: list[str]
-                 ) -> tuple[float, int]:
-    """Runs optimize; returns (wall time [s], peak resident memory [bytes])."""
+                 ) -> tuple[float, int, int]:
+    """Runs optimize; returns (wall time [s], peak RSS sum, peak PSS sum [bytes]; PSS
+    0 where psutil cannot read it)."""
     command = [sys.executable, "-m", "drake_occl.cli", "optimize", str(scenario), "--out",
                str(out), "--voxel-size", str(voxel_size), *flags]
     started = time.perf_counter()
     log = out.parent / f"{out.name}.log"
     with log.open("w") as stderr:
         child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr)
-    peak = 0
+    peak = peak_pss = 0
     if psutil is not None:
         process = psutil.Process(child.pid)
+        sample = 0
         while child.poll() is None:
-            peak = max(peak, _tree_rss(process))
+            rss, pss = _tree_memory(process, sample % PSS_EVERY == 0)
+            peak, peak_pss, sample = max(peak, rss), max(peak_pss, pss), sample + 1
             time.sleep(SAMPLE_S)
     if child.wait() != 0:
         raise SystemExit(f"optimize failed on {scenario} (exit {child.returncode}):\n"
@@ -77,7 +86,7 @@ def run_optimize(scenario: Path, out: Path, voxel_size: float, flags: list[str]
     wall = time.perf_counter() - started
     if psutil is None:
         peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
-    return wall, peak
+    return wall, peak, peak_pss
 
 
 def measure(cells: int, voxel_size: float, flags: list[str], folder: Path) -> dict:
@@ -85,7 +94,7 @@ def measure(cells: int, voxel_size: float, flags: list[str], folder: Path) -> di
     scenario = (CELL if cells == 1
                 else write_line(cells, folder / f"line_{cells}_{voxel_size:g}")[0])
     out = folder / f"run_{cells}_{voxel_size:g}"
-    wall, peak = run_optimize(scenario, out, voxel_size, flags)
+    wall, peak, peak_pss = run_optimize(scenario, out, voxel_size, flags)
     budgets = [line.split("budgets: ", 1)[1] for line in
                (out.parent / f"{out.name}.log").read_text().splitlines() if "budgets: " in line]
     pareto = json.loads((out / "pareto.json").read_text())
@@ -97,6 +106,7 @@ def measure(cells: int, voxel_size: float, flags: list[str], folder: Path) -> di
             "population": int(flags[flags.index("--population") + 1]),
             "generations": int(flags[flags.index("--generations") + 1]),
             "wall_s": wall, "peak_rss_mb": peak / 2**20,
+            **({"peak_pss_mb": peak_pss / 2**20} if peak_pss else {}),
             "cameras_rendered": library["misses"],
             "renders": pareto["renders"]["renders"],
             "renders_reused": pareto["renders"]["renders_reused"],
@@ -119,11 +129,14 @@ def growth_exponent(rows: list[dict], key: str = "wall_s") -> float | None:
 def figures_table(rows: list[dict]) -> str:
     body = table(
         ["line", "voxels", "population x generations", "cameras", "wall", "cameras rendered",
-         "renders (reused)", "peak memory", "library", "selected below manual"],
+         "renders (reused)", "peak memory: RSS sum (PSS sum)", "library",
+         "selected below manual"],
         [[f"{r['cells']} cell" + ("s" if r["cells"] > 1 else ""), f"{100 * r['voxel_size']:g} cm",
           f"{r['population']} x {r['generations']}", str(r["cameras"]), f"{r['wall_s']:.0f} s",
           f"{r['cameras_rendered']:,}",
-          f"{r['renders']:,} ({r['renders_reused']:,})", f"{r['peak_rss_mb']:,.0f} MB",
+          f"{r['renders']:,} ({r['renders_reused']:,})",
+          f"{r['peak_rss_mb']:,.0f} MB" + (f" ({r['peak_pss_mb']:,.0f} MB)"
+                                          if "peak_pss_mb" in r else " (not measured)"),
           f"{r['library_cameras']:,} cameras, {r['library_mb']:,.0f} MB "
           f"({r['camera_kib']:,.0f} KiB each)",
           " / ".join(f"{v:.1f}" for v in r["below_manual_pct"].values()) + " %"]
