@@ -54,8 +54,7 @@ class LayoutCounts:
                 ) -> bool:
         """Whether the blocks of slots ``old`` and ``new`` (-1: none) reach any of the
         words ``words`` [first, end): a region there may change with the move."""
-        a0, a1, b0, b1 = _reached(_block(library, old)[1:], _block(library, new)[1:])
-        return any(lo < words[1] and words[0] < hi for lo, hi in ((a0, a1), (b0, b1)) if lo < hi)
+        return bool(self.reaching(library, old, np.array([new]), words)[0])
 
     def unmoved_ratio(self, key: Hashable, library: VisibilityLibrary,
                       region_indices: NDArray[np.int64], region_weights: NDArray[np.float64],
@@ -74,9 +73,17 @@ class LayoutCounts:
         """(K,) float64 [m3]: per pose of ``pose_indices`` the covered volume of the
         layout with the camera in slot ``old`` replaced by the one in slot ``new``
         (``old`` -1: ``new`` added)."""
-        out = np.empty(len(pose_indices))
+        return self.moved_volumes_many(library, old, np.array([new]), weights,
+                                       pose_indices)[0]
+
+    def moved_volumes_many(self, library: VisibilityLibrary, old: int, news: NDArray[np.int64],
+                           weights: VoxelWeights, pose_indices: PoseIndices
+                           ) -> NDArray[np.float64]:
+        """(L, K) float64 [m3]: :meth:`moved_volumes` for each slot of ``news`` (L,)
+        int64 in turn, in one call (a search scores hundreds of trials per base)."""
+        out = np.empty((len(news), len(pose_indices)))
         _moved_volumes(self.levels, self.counts, library.arena, *_block(library, old),
-                       *_block(library, new), np.asarray(pose_indices, dtype=np.int64),
+                       *_blocks(library, news), np.asarray(pose_indices, dtype=np.int64),
                        weights.full, weights.offsets, weights.bits, weights.delta,
                        weights.partial_words, out)
         return out
@@ -86,15 +93,43 @@ class LayoutCounts:
                      pose_indices: PoseIndices, min_cameras: int = 1) -> NDArray[np.float64]:
         """(K,) float64: :func:`region_ratios` of the layout with the camera in slot
         ``old`` replaced by the one in slot ``new`` (``old`` -1: ``new`` added)."""
+        return self.moved_ratios_many(library, old, np.array([new]), region_indices,
+                                      region_weights, pose_indices, min_cameras)[0]
+
+    def moved_ratios_many(self, library: VisibilityLibrary, old: int, news: NDArray[np.int64],
+                          region_indices: NDArray[np.int64], region_weights: NDArray[np.float64],
+                          pose_indices: PoseIndices, min_cameras: int = 1
+                          ) -> NDArray[np.float64]:
+        """(L, K) float64: :meth:`moved_ratios` for each slot of ``news`` (L,) int64."""
         if max(1, min_cameras) + 1 > len(self.levels):
             raise ValueError(f"counts of {len(self.levels)} levels cannot tell a move's "
                              f"coverage by {min_cameras} cameras")
-        out = np.empty(len(pose_indices))
-        _moved_ratios(self.levels, library.arena, *_block(library, old), *_block(library, new),
-                      np.asarray(pose_indices, dtype=np.int64),
+        out = np.empty((len(news), len(pose_indices)))
+        _moved_ratios(self.levels, library.arena, *_block(library, old),
+                      *_blocks(library, news), np.asarray(pose_indices, dtype=np.int64),
                       np.asarray(region_indices, dtype=np.int64), region_weights,
                       max(1, int(min_cameras)), out)
         return out
+
+    def reaching(self, library: VisibilityLibrary, old: int, news: NDArray[np.int64],
+                 words: tuple[int, int]) -> NDArray[np.bool_]:
+        """(L,) bool: :meth:`reaches` for each slot of ``news`` (L,) int64."""
+        offsets, firsts, lengths = _blocks(library, news)
+        _, o_first, o_length = _block(library, old)
+        old_in = o_length > 0 and o_first < words[1] and words[0] < o_first + o_length
+        return old_in | ((lengths > 0) & (firsts < words[1]) & (words[0] < firsts + lengths))
+
+
+def _blocks(library: VisibilityLibrary, slots: NDArray[np.int64]
+            ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """(offset, first, length) of the slots' blocks, each (L,) int64; empty blocks
+    for slots -1."""
+    slots = np.asarray(slots, dtype=np.int64)
+    blocks = [np.zeros(len(slots), dtype=np.int64) for _ in range(3)]
+    real = slots >= 0
+    for out, array in zip(blocks, (library.offset, library.first, library.length)):
+        out[real] = array[slots[real]]
+    return blocks[0], blocks[1], blocks[2]
 
 
 def _block(library: VisibilityLibrary, slot: int) -> tuple[int, int, int]:
@@ -149,38 +184,40 @@ def _moved_level(levels, k, p, w, o, n):
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _moved_volumes(levels, counts, arena, o_offset, o_first, o_length, n_offset, n_first,
-                   n_length, poses, full, offsets, bits, delta, partial_words, out):
-    """out[k]: the covered volume in pose poses[k] of the counted layout with block
-    o's camera replaced by block n's: the bit count corrected over the words the
-    two reach (each block's range, not the gap between them), then the partial
-    voxels' volumes summed in word order."""
-    a0, a1, b0, b1 = _reached((o_first, o_length), (n_first, n_length))
-    for k in range(poses.size):
-        p = poses[k]
-        row = 1 + p
-        count = counts[p]
-        for segment in range(2):
-            for w in range(a0 if segment == 0 else b0, a1 if segment == 0 else b1):
-                o = _word(arena, o_offset, o_first, o_length, row, w)
-                n = _word(arena, n_offset, n_first, n_length, row, w)
-                if o == 0 and n == 0:
+def _moved_volumes(levels, counts, arena, o_offset, o_first, o_length, n_offsets, n_firsts,
+                   n_lengths, poses, full, offsets, bits, delta, partial_words, out):
+    """out[c, k]: the covered volume in pose poses[k] of the counted layout with block
+    o's camera replaced by block c of the n blocks: the bit count corrected over the
+    words the two reach (each block's range, not the gap between them), then the
+    partial voxels' volumes summed in word order."""
+    for c in range(n_offsets.size):
+        n_offset, n_first, n_length = n_offsets[c], n_firsts[c], n_lengths[c]
+        a0, a1, b0, b1 = _reached((o_first, o_length), (n_first, n_length))
+        for k in range(poses.size):
+            p = poses[k]
+            row = 1 + p
+            count = counts[p]
+            for segment in range(2):
+                for w in range(a0 if segment == 0 else b0, a1 if segment == 0 else b1):
+                    o = _word(arena, o_offset, o_first, o_length, row, w)
+                    n = _word(arena, n_offset, n_first, n_length, row, w)
+                    if o == n:  # nothing leaves or joins: the count stays
+                        continue
+                    count += np.int64(popcount(_moved_level(levels, 1, p, w, o, n)))
+                    count -= np.int64(popcount(levels[0, p, w]))
+            correction = 0.0
+            for i in range(partial_words.size):
+                w = partial_words[i]
+                # Outside both blocks o = n = 0, and the moved word is level 0's.
+                word = _moved_level(levels, 1, p, w,
+                                    _word(arena, o_offset, o_first, o_length, row, w),
+                                    _word(arena, n_offset, n_first, n_length, row, w))
+                if word == 0:
                     continue
-                count += np.int64(popcount(_moved_level(levels, 1, p, w, o, n)))
-                count -= np.int64(popcount(levels[0, p, w]))
-        correction = 0.0
-        for i in range(partial_words.size):
-            w = partial_words[i]
-            # Outside both blocks o = n = 0, and the moved word is level 0's.
-            word = _moved_level(levels, 1, p, w,
-                                _word(arena, o_offset, o_first, o_length, row, w),
-                                _word(arena, n_offset, n_first, n_length, row, w))
-            if word == 0:
-                continue
-            for j in range(offsets[w], offsets[w + 1]):
-                if (word >> np.uint64(bits[j])) & np.uint64(1):
-                    correction += delta[j]
-        out[k] = count * full + correction
+                for j in range(offsets[w], offsets[w + 1]):
+                    if (word >> np.uint64(bits[j])) & np.uint64(1):
+                        correction += delta[j]
+            out[c, k] = count * full + correction
 
 
 @numba.njit(cache=True)
@@ -201,24 +238,26 @@ def _reached(o_block, n_block):
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _moved_ratios(levels, arena, o_offset, o_first, o_length, n_offset, n_first, n_length,
+def _moved_ratios(levels, arena, o_offset, o_first, o_length, n_offsets, n_firsts, n_lengths,
                   poses, indices, weights, min_cameras, out):
-    """_region_ratios of the counted layout with block o's camera replaced by block
-    n's, voxel by voxel in the region's order."""
-    for k in range(poses.size):
-        p = poses[k]
-        row = 1 + p
-        seen = 0.0
-        total = 0.0
-        for r in range(indices.size):
-            weight = weights[k, r]
-            if weight == 0.0:
-                continue
-            total += weight
-            i = indices[r]
-            w, b = i >> 6, np.uint64(i & 63)
-            o = _word(arena, o_offset, o_first, o_length, row, w)
-            n = _word(arena, n_offset, n_first, n_length, row, w)
-            if (_moved_level(levels, min_cameras, p, w, o, n) >> b) & np.uint64(1):
-                seen += weight
-        out[k] = seen / total if total > 0.0 else 1.0
+    """out[c]: _region_ratios of the counted layout with block o's camera replaced by
+    block c of the n blocks, voxel by voxel in the region's order."""
+    for c in range(n_offsets.size):
+        n_offset, n_first, n_length = n_offsets[c], n_firsts[c], n_lengths[c]
+        for k in range(poses.size):
+            p = poses[k]
+            row = 1 + p
+            seen = 0.0
+            total = 0.0
+            for r in range(indices.size):
+                weight = weights[k, r]
+                if weight == 0.0:
+                    continue
+                total += weight
+                i = indices[r]
+                w, b = i >> 6, np.uint64(i & 63)
+                o = _word(arena, o_offset, o_first, o_length, row, w)
+                n = _word(arena, n_offset, n_first, n_length, row, w)
+                if (_moved_level(levels, min_cameras, p, w, o, n) >> b) & np.uint64(1):
+                    seen += weight
+            out[c, k] = seen / total if total > 0.0 else 1.0

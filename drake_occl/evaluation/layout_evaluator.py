@@ -319,24 +319,37 @@ class LayoutEvaluator:
         frusta reach only; exactly the figures of a full count. The counts hold no
         library slot: they stay valid while the library gives up and computes
         cameras again."""
-        wanted = [camera, *cameras[index:index + 1]]
-        slots = self.library.slots(wanted)
-        new, old = int(slots[0]), int(slots[1]) if len(slots) > 1 else -1
-        uncovered: dict[str, float] = {}
-        critical: dict[str, dict[str, float]] = {}
+        return self.moved_figures_many(counts, cameras, index, [camera], names)[0]
+
+    def moved_figures_many(self, counts: LayoutCounts, cameras: Sequence[CameraPose],
+                           index: int, trials: Sequence[CameraPose],
+                           names: Collection[str] | None = None
+                           ) -> list[tuple[dict[str, float], dict[str, dict[str, float]]]]:
+        """:meth:`moved_figures` for each camera of ``trials`` in turn at ``index``,
+        counted in one pass per pose set and region for all of them (the trials
+        must be in the library)."""
+        slots = self.library.slots([*trials, *cameras[index:index + 1]])  # kept together
+        news, old = slots[:len(trials)], int(slots[len(trials)]) if index < len(cameras) else -1
+        out: list[tuple[dict[str, float], dict[str, dict[str, float]]]] = [
+            ({}, {}) for _ in trials]
         for pose_set in self.pose_sets(names):
             indices = pose_set.indices
-            covered = counts.moved_volumes(self.library, old, new, self.weights, indices)
-            uncovered[pose_set.name] = self._aggregate_uncovered(covered, pose_set)
-            critical[pose_set.name] = {}
+            covered = counts.moved_volumes_many(self.library, old, news, self.weights, indices)
+            for (uncovered, critical), row in zip(out, covered):
+                uncovered[pose_set.name] = self._aggregate_uncovered(row, pose_set)
+                critical[pose_set.name] = {}
             for (name, region_indices, _, min_cameras), words, weights in zip(
                     self._regions, self._region_words, self._region_weights(pose_set)):
                 region = (region_indices, weights, indices, min_cameras)
-                critical[pose_set.name][name] = (
-                    float(counts.moved_ratios(self.library, old, new, *region).min())
-                    if counts.reaches(self.library, old, new, words)
-                    else counts.unmoved_ratio((pose_set.name, name), self.library, *region))
-        return uncovered, critical
+                reaching = counts.reaching(self.library, old, news, words)
+                ratios = np.full(len(trials), counts.unmoved_ratio(
+                    (pose_set.name, name), self.library, *region) if not reaching.all() else 0.0)
+                if reaching.any():
+                    ratios[reaching] = counts.moved_ratios_many(
+                        self.library, old, news[reaching], *region).min(axis=1)
+                for (_, critical), ratio in zip(out, ratios):
+                    critical[pose_set.name][name] = float(ratio)
+        return out
 
     def _aggregate_uncovered(self, covered: np.ndarray, pose_set: PoseSet) -> float:
         """The uncovered percent of a pose set from its poses' (K,) covered m3,

@@ -20,11 +20,12 @@ trial on the words that camera's old and new frusta reach only, with the scores
 of a full count.
 """
 
-from collections.abc import Callable
+import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 
-from drake_occl.config.layout import CameraPose
+from drake_occl.config.layout import CameraPose, Layout
 from drake_occl.evaluation.camera_visibility import VisibilityLibrary, camera_key
 from drake_occl.optimization.camera_encoding import camera_distances
 from drake_occl.optimization.placement import CameraPlacementProblem
@@ -112,6 +113,23 @@ class MoveScorer:
         F, G = self.problem.objectives_from(layout, *figures)
         return chebyshev_score(F, G, self.weights, len(self.problem.objective_names))
 
+    def scores(self, index: int, cameras: Sequence[CameraPose]) -> np.ndarray:
+        """(L,) float64: the scores of the base layout with camera ``index`` replaced by
+        each of ``cameras`` (``index`` M: each added), counted together (the library
+        must hold them together); exactly :meth:`score`'s of those layouts."""
+        name = f"cam{index}"  # the name decoding the trial's vector gives it
+        trials = [dataclasses.replace(camera, name=name) for camera in cameras]
+        layouts = [Layout([*self.cameras[:index], trial, *self.cameras[index + 1:]])
+                   for trial in trials]
+        problem, count = self.problem, len(self.problem.objective_names)
+        if self.counts is None:
+            return np.array([chebyshev_score(*problem.objectives_of(layout), self.weights, count)
+                             for layout in layouts])
+        figures = problem.evaluator.moved_figures_many(self.counts, self.cameras, index, trials,
+                                                       problem.objective_names)
+        return np.array([chebyshev_score(*problem.objectives_from(layout, *f), self.weights, count)
+                         for layout, f in zip(layouts, figures)])
+
     def _moved(self, cameras) -> int | None:
         """The index of the one camera ``cameras`` moved or added, else None."""
         keys = [camera_key(c) for c in cameras]
@@ -130,32 +148,38 @@ def greedy_swap(problem: CameraPlacementProblem, candidates: np.ndarray, num_cam
     evaluator's library already; those it gave up (a library smaller than the
     candidates) are rendered again. Returns the decision vector (width * num_cameras,)."""
     chosen: list[np.ndarray] = []
-    library = problem.evaluator.library
+    cameras = problem.layout(candidates.ravel()).cameras
     for _ in range(num_cameras):
         scorer = MoveScorer(problem, np.concatenate([np.empty(0), *chosen]), weights)
-        scores = _scores_in_batches(library, problem.layout(candidates.ravel()).cameras,
-                                    scorer, lambda k: np.concatenate(chosen + [candidates[k]]))
-        chosen.append(candidates[int(np.argmin(scores))])
+        chosen.append(candidates[int(np.argmin(_scores_in_batches(
+            problem.evaluator.library, cameras, scorer, len(chosen))))])
     return swap_search(problem, np.concatenate(chosen), candidates, weights, max_passes)
 
 
 def swap_search(problem: CameraPlacementProblem, x: np.ndarray, candidates: np.ndarray,
                 weights: np.ndarray | None = None, max_passes: int = 4) -> np.ndarray:
     """Swaps single cameras of layout ``x`` (width * M,) for ``candidates`` (L, width)
-    while that lowers the score, for at most ``max_passes`` passes over the cameras;
-    the candidates must be rendered already. Returns the decision vector."""
+    while that lowers the score, for at most ``max_passes`` passes over the cameras:
+    camera i takes the first candidate, in order, that improves the layout, then the
+    search goes on from the next candidate. The trials of one base are scored
+    together (MoveScorer.scores). Returns the decision vector."""
     chosen = list(np.asarray(x, dtype=float).reshape(-1, problem.width))
+    cameras = problem.layout(candidates.ravel()).cameras
     best = _score_of(problem, np.concatenate(chosen), weights)
     for _ in range(max_passes):
         improved = False
         for i in range(len(chosen)):
-            scorer = MoveScorer(problem, np.concatenate(chosen), weights)
-            for candidate in candidates:
-                trial = chosen[:i] + [candidate] + chosen[i + 1:]
-                score = scorer.score(np.concatenate(trial))
-                if score < best - 1e-12:
-                    best, chosen, improved = score, trial, True
-                    scorer = MoveScorer(problem, np.concatenate(chosen), weights)
+            start = 0
+            while start < len(candidates):
+                scorer = MoveScorer(problem, np.concatenate(chosen), weights)
+                scores = _scores_in_batches(problem.evaluator.library, cameras[start:],
+                                            scorer, i)
+                better = np.flatnonzero(scores < best - 1e-12)
+                if not len(better):
+                    break
+                k = start + int(better[0])
+                best, chosen[i], improved = float(scores[better[0]]), candidates[k], True
+                start = k + 1
         if not improved:
             break
     return np.concatenate(chosen)
@@ -173,27 +197,26 @@ def relocated(problem: CameraPlacementProblem, x: np.ndarray, camera: int,
                                       encoding.yaw_index)[0] >= min_distance]
     if not len(far):
         return None
-    trials = [np.concatenate([*cameras[:camera], c, *cameras[camera + 1:]]) for c in far]
-    scorer = MoveScorer(problem, x)
-    scores = _scores_in_batches(problem.evaluator.library,
-                                problem.layout(far.ravel()).cameras, scorer, trials.__getitem__)
-    return trials[int(np.argmin(scores))]
+    scores = _scores_in_batches(problem.evaluator.library, problem.layout(far.ravel()).cameras,
+                                MoveScorer(problem, x), camera)
+    return np.concatenate([*cameras[:camera], far[int(np.argmin(scores))],
+                           *cameras[camera + 1:]])
 
 
-def _scores_in_batches(library: VisibilityLibrary, cameras: list[CameraPose],
-                       scorer: MoveScorer, trial: Callable[[int], np.ndarray]) -> np.ndarray:
-    """(len(cameras),) float64: the score of trial(k), the layout with camera k, first for
-    the cameras the library holds, then for those it gave up (a library that holds
-    fewer than all of them), rendered again in batches of half of what it holds
-    rather than one by one: the same scores."""
+def _scores_in_batches(library: VisibilityLibrary, cameras: Sequence[CameraPose],
+                       scorer: MoveScorer, index: int) -> np.ndarray:
+    """(len(cameras),) float64: MoveScorer.scores of camera ``index`` replaced by each
+    camera, first for the cameras the library holds, then for those it gave up (a
+    library that holds fewer than all of them), rendered again in batches of half
+    of what it holds rather than one by one: the same scores."""
     stored = [k for k, camera in enumerate(cameras) if camera in library]
     given_up = [k for k, camera in enumerate(cameras) if camera not in library]
     step = max(1, len(library) // 2)
     scores = np.empty(len(cameras))
     for batch in [stored] + [given_up[i:i + step] for i in range(0, len(given_up), step)]:
-        library.ensure([cameras[k] for k in batch])
-        for k in batch:
-            scores[k] = scorer.score(trial(k))
+        if batch:
+            library.ensure([cameras[k] for k in batch])
+            scores[batch] = scorer.scores(index, [cameras[k] for k in batch])
     return scores
 
 

@@ -94,6 +94,23 @@ def test_move_scorer_scores_as_a_full_count(problem, objective):
     assert empty.score(candidates[6]) == score(problem, candidates[6])
 
 
+@pytest.mark.parametrize("objective", ["uncovered", "drop_one"])
+def test_move_scorer_scores_many_trials_at_once_as_full_counts(problem, objective):
+    problem.objective = objective
+    candidates = rendered(problem, candidate_cameras(problem, 8, 5))
+    x = np.concatenate(candidates[:2])
+    cameras = layout_from_vector(problem.placement, candidates.ravel()).cameras
+    scorer = MoveScorer(problem, x, np.array([0.5, 1.0]))
+    for index in (0, 1, 2):  # the first moved, the second moved, one added
+        # Every candidate: the base's own cameras (no move, a duplicate) among them.
+        expected = [chebyshev_score(*problem.objectives_of(layout_from_vector(
+            problem.placement, np.concatenate([*x.reshape(2, -1)[:index], c,
+                                               *x.reshape(2, -1)[index + 1:]]))),
+            np.array([0.5, 1.0])) for c in candidates]
+        assert scorer.scores(index, cameras).tolist() == expected
+    assert len(set(expected)) > 4  # the trials differ: the test could fail
+
+
 def test_seeding_from_more_candidates_than_the_library_holds_picks_the_same(problem):
     candidates = candidate_cameras(problem, 12, 3)
     cameras = layout_from_vector(problem.placement, candidates.ravel()).cameras
