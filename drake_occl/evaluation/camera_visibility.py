@@ -52,8 +52,9 @@ if TYPE_CHECKING:
     from drake_occl.config.layout import CameraPose
     from drake_occl.config.scenario import Scenario
 
-# Computes the CameraVisibility of cameras, in order (in this process or in workers).
-ComputeMany = Callable[[list["CameraPose"]], list["CameraVisibility"]]
+# Computes the CameraVisibility of cameras, in order (in this process or in workers):
+# an iterable, so that the library stores each one as it comes.
+ComputeMany = Callable[[list["CameraPose"]], Iterable["CameraVisibility"]]
 # (K,) indices of the poses to count.
 PoseIndices = Sequence[int] | NDArray[np.int64]
 
@@ -61,6 +62,9 @@ PoseIndices = Sequence[int] | NDArray[np.int64]
 # per-pose thresholds at detection resolution take 16 x poses x pixels x 4 bytes
 # (13 MB for the default cell's 21 poses at 116 x 87).
 RENDER_CHUNK = 16
+# A chunk's sets are held, and sent back from a worker, together: at most this many
+# bytes of them (one camera of the default cell takes 9 MB at 2 cm).
+CHUNK_BYTES = 64 * 2**20
 # The library's default memory limit [bytes] (OptimizerConfig.library_mb's default).
 DEFAULT_LIBRARY_BYTES = int(DEFAULT_LIBRARY_MB * 2**20)
 
@@ -204,13 +208,18 @@ class VisibilityRenderer:
         """The DepthCameraModel of ``sensor`` (None: the scenario's camera)."""
         return self._cell_of(sensor)[0].camera_models[0]
 
+    @property
+    def chunk_cameras(self) -> int:
+        """Cameras rendered together (chunk_cameras of the grid and the poses)."""
+        return chunk_cameras(self.words, len(self.poses))
+
     def compute(self, camera: CameraPose) -> CameraVisibility:
         """Renders a layout camera on every pose and packs its sets."""
         return self.compute_many([camera])[0]
 
     def compute_many(self, cameras: Sequence[CameraPose]) -> list[CameraVisibility]:
         """The CameraVisibility of each camera, in order: in chunks of up to
-        RENDER_CHUNK neighbouring cameras (render_order), rendered pose by pose with
+        :attr:`chunk_cameras` neighbouring cameras (render_order), rendered pose by pose with
         each pose's robots posed once per chunk, and without the bodies no camera of
         the chunk can see (RenderCulling). Posing the robots moves every geometry in
         the renderer, and VTK draws geometry far beyond the depth range: in a line of
@@ -221,8 +230,8 @@ class VisibilityRenderer:
         inside = [self.bodies(camera.sensor).inside(X_WC)
                   for camera, X_WC in zip(cameras, X_WCs)]
         out: list[CameraVisibility | None] = [None] * len(cameras)
-        order = render_order(cameras)
-        for chunk in (order[k:k + RENDER_CHUNK] for k in range(0, len(order), RENDER_CHUNK)):
+        order, size = render_order(cameras), self.chunk_cameras
+        for chunk in (order[k:k + size] for k in range(0, len(order), size)):
             thresholds = self._render_thresholds([cameras[i] for i in chunk],
                                                  [X_WCs[i] for i in chunk],
                                                  [inside[i] for i in chunk])
@@ -283,6 +292,12 @@ class VisibilityRenderer:
         return CameraVisibility.from_dense(in_frustum, covered, reused)
 
 
+def chunk_cameras(words: int, poses: int) -> int:
+    """Cameras per render chunk: RENDER_CHUNK, fewer where their sets over the whole
+    grid (``words`` words, ``poses`` poses) would pass CHUNK_BYTES."""
+    return max(1, min(RENDER_CHUNK, CHUNK_BYTES // (8 * max(1, words) * (1 + poses))))
+
+
 def render_order(cameras: Sequence[CameraPose]) -> list[int]:
     """The cameras' indices sorted along the axis their positions spread most on: a
     chunk of neighbours sees fewer bodies together (RenderCulling)."""
@@ -317,8 +332,9 @@ def _pack_covered(voxels, pixels, depths, thresholds, words):
 class VisibilityLibrary:
     """CameraVisibility of every camera asked for, in one arena, while memory allows.
 
-    ``compute_many(cameras) -> list[CameraVisibility]`` computes what is missing (in
-    this process or in workers), in batches that fit the limit. A camera's sets
+    ``compute_many(cameras)`` computes what is missing (in this process or in
+    workers), in batches that fit the limit, as an iterable of CameraVisibility in
+    order: each is stored as it comes. A camera's sets
     live in one block of the preallocated uint64 ``arena``: its (1 + P) rows of n
     words each (row 0 its in-frustum set, row 1 + p its covered set in pose p) from
     word ``offset[slot]``, over the grid's words ``[first[slot], first[slot] +
@@ -466,6 +482,9 @@ class VisibilityLibrary:
         while todo:
             size = self._batch()
             batch, todo = todo[:size], todo[size:]
+            # In render order: the batch's chunks are neighbours, and each is stored
+            # as soon as it is done, not the whole batch held at once.
+            batch = [batch[i] for i in render_order([camera for _, camera in batch])]
             for (key, _), visibility in zip(batch, self.compute_many([c for _, c in batch])):
                 self._store(key, visibility, wanted if keep_all else {key})
 

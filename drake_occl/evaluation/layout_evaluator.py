@@ -11,7 +11,7 @@ optimizer all take this one path, so their figures agree.
 """
 
 import dataclasses
-from collections.abc import Collection, Sequence
+from collections.abc import Collection, Iterable, Iterator, Sequence
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -187,14 +187,19 @@ class LayoutEvaluator:
         self.library = VisibilityLibrary(self._compute, max_bytes)
         self.renders = self.renders_reused = 0  # depth images, see render_counts
 
-    def _compute(self, cameras: Sequence[CameraPose]) -> list[CameraVisibility]:
-        """Computes visibilities here or with ``compute_many``; refuses visibilities
-        rendered on other poses than :meth:`positions` (workers built for another
+    def _compute(self, cameras: Sequence[CameraPose]) -> Iterator[CameraVisibility]:
+        """Computes visibilities here (a render chunk at a time) or with
+        ``compute_many``, yielding each as it is done; refuses visibilities rendered
+        on other poses than :meth:`positions` (workers built for another
         evaluator)."""
+        cameras = list(cameras)
         if self._compute_many is None:
-            visibilities = self.renderer.compute_many(list(cameras))
+            size = self.renderer.chunk_cameras
+            visibilities: Iterable[CameraVisibility] = (
+                visibility for k in range(0, len(cameras), size)
+                for visibility in self.renderer.compute_many(cameras[k:k + size]))
         else:
-            visibilities = self._compute_many(list(cameras))
+            visibilities = self._compute_many(cameras)
         for visibility in visibilities:
             if visibility.covered.shape[0] != len(self.pose_list):
                 raise RuntimeError(f"workers rendered {visibility.covered.shape[0]} poses, the "
@@ -202,7 +207,7 @@ class LayoutEvaluator:
                                    "its positions()")
             self.renders_reused += visibility.renders_reused
             self.renders += len(self.pose_list) - visibility.renders_reused
-        return visibilities
+            yield visibility
 
     def render_counts(self) -> dict[str, int]:
         """Depth images rendered and reused (a pose whose bodies in a camera's frustum

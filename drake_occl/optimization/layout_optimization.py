@@ -120,7 +120,8 @@ class OptimizationSession:
         bundle = (bundle_scenario(scenario.source, scenario.packages) if in_process
                   else bundle_loaded_scenario(scenario))
         self.workers = VisibilityWorkers(bundle, scenario.workspace.voxel_size,
-                                         self.evaluator.positions(), config.workers, config.dask)
+                                         self.evaluator.positions(), config.workers, config.dask,
+                                         chunk=self.evaluator.renderer.chunk_cameras)
         self.evaluator.compute_with(self.workers.compute_many)
 
     def close(self) -> None:

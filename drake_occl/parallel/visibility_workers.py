@@ -17,7 +17,7 @@ import multiprocessing
 import os
 import sys
 import typing
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
@@ -69,39 +69,32 @@ def _dask_compute(cameras, spec):
     return _renderer(spec).compute_many(cameras)
 
 
-def _chunks(cameras: list, workers: int) -> tuple[list[list], list[int]]:
-    """(chunks, order): the cameras in render_order, in chunks of at most
-    RENDER_CHUNK, of len(cameras) / workers rounded up when that is less: a worker
-    renders a chunk of neighbours together (VisibilityRenderer.compute_many).
-    ``order``: the index in ``cameras`` of each camera of the chunks, in turn."""
-    from drake_occl.evaluation.camera_visibility import RENDER_CHUNK, render_order
-    order = render_order(cameras)
-    size = max(1, min(RENDER_CHUNK, -(-len(cameras) // max(1, workers))))
-    return ([[cameras[i] for i in order[k:k + size]] for k in range(0, len(order), size)],
-            order)
-
-
-def _in_order(chunks: Iterable[list], order: list[int]) -> list:
-    """The chunks' results back in the order of the cameras (_chunks' ``order``)."""
-    out: list = [None] * len(order)
-    for i, visibility in zip(order, (v for chunk in chunks for v in chunk)):
-        out[i] = visibility
-    return out
+def _chunks(cameras: list, workers: int, size: int) -> list[list]:
+    """The cameras in consecutive chunks of at most ``size`` (chunk_cameras), of
+    len(cameras) / workers rounded up when that is less: a worker renders a chunk
+    together (VisibilityRenderer.compute_many), and the library hands cameras over
+    in render order, so a chunk is neighbours."""
+    size = max(1, min(size, -(-len(cameras) // max(1, workers))))
+    return [cameras[k:k + size] for k in range(0, len(cameras), size)]
 
 
 class VisibilityWorkers:
     """``compute_many`` for a VisibilityLibrary, in ``workers`` processes or on Dask.
 
-    ``positions``: (P, num_positions) float64, the evaluator's pose list. With one
-    worker and no Dask address, ``compute_many`` is None: compute in process.
+    ``positions``: (P, num_positions) float64, the evaluator's pose list;
+    ``chunk``: the most cameras a worker renders and sends back together
+    (VisibilityRenderer.chunk_cameras; None: RENDER_CHUNK). With one worker and no Dask address,
+    ``compute_many`` is None: compute in process.
     """
 
     def __init__(self, bundle: ScenarioBundle, voxel_size: float | None, positions: np.ndarray,
-                 workers: int = 1, dask_address: str | None = None) -> None:
+                 workers: int = 1, dask_address: str | None = None,
+                 chunk: int | None = None) -> None:
         """``bundle``: the ScenarioBundle of the run's scenario."""
+        from drake_occl.evaluation.camera_visibility import RENDER_CHUNK
         self.spec = (bundle, voxel_size, np.ascontiguousarray(positions))
         self.pool = self.client = None
-        self.workers = workers
+        self.workers, self.chunk = workers, chunk or RENDER_CHUNK
         if dask_address:
             self.client = _connect_dask(dask_address)
             self._spec_future = self.client.scatter([self.spec], broadcast=True)[0]
@@ -121,25 +114,34 @@ class VisibilityWorkers:
         return None
 
     def _compute_pool(self, cameras):
+        """Yields the cameras' visibilities in order, chunk by chunk as the workers
+        finish them; chunks not handed over yet when a worker dies are rendered
+        again by new workers."""
+        chunks, done = _chunks(cameras, self.workers, self.chunk), 0
         for restart in range(POOL_RESTARTS + 1):
             try:
-                chunks, order = _chunks(cameras, self.workers)
-                return _in_order(self.pool.map(_pool_compute, chunks), order)
+                for visibilities in self.pool.map(_pool_compute, chunks[done:]):
+                    done += 1
+                    yield from visibilities
+                return
             except BrokenProcessPool:
                 self.pool.shutdown(wait=True, cancel_futures=True)
                 if restart == POOL_RESTARTS:
                     self.pool = None
                     raise RuntimeError(f"render workers died {POOL_RESTARTS + 1} times on one "
                                        f"batch of {len(cameras)} cameras") from None
-                print(f"a render worker died; {self.workers} new workers render the batch of "
-                      f"{len(cameras)} cameras again", file=sys.stderr)
+                print(f"a render worker died; {self.workers} new workers render the "
+                      f"{len(chunks) - done} chunks of the batch not done yet again",
+                      file=sys.stderr)
                 self.pool = self._start_pool()
 
     def _compute_dask(self, cameras):
+        """Yields the cameras' visibilities in order, chunk by chunk."""
         workers = len(self.client.scheduler_info()["workers"])
-        chunks, order = _chunks(cameras, workers)
-        futures = self.client.map(_dask_compute, chunks, spec=self._spec_future, pure=False)
-        return _in_order(self.client.gather(futures), order)
+        futures = self.client.map(_dask_compute, _chunks(cameras, workers, self.chunk),
+                                  spec=self._spec_future, pure=False)
+        for future in futures:
+            yield from future.result()
 
     def close(self) -> None:
         if self.pool is not None:
@@ -166,7 +168,8 @@ def rendering_workers(evaluator: "LayoutEvaluator", workers: int) -> Iterator[No
         return
     scenario = evaluator.scenario
     pool = VisibilityWorkers(bundle_loaded_scenario(scenario), scenario.workspace.voxel_size,
-                             evaluator.positions(), workers)
+                             evaluator.positions(), workers,
+                             chunk=evaluator.renderer.chunk_cameras)
     evaluator.compute_with(pool.compute_many)
     try:
         yield

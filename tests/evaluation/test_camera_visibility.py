@@ -279,3 +279,13 @@ def test_a_full_library_compacts_once_for_many_cameras():
     assert library.evictions == 200 - len(library)
     # 64 fit; each compaction frees 8 slots more than the one camera it stores.
     assert len(compactions) <= (200 - 64) // 8 + 1
+
+
+@pytest.mark.parametrize("words, poses", [(3350, 21), (20100, 21), (52400, 21), (10**7, 21)])
+def test_a_render_chunk_holds_at_most_chunk_bytes_of_sets(words, poses):
+    from drake_occl.evaluation.camera_visibility import CHUNK_BYTES, RENDER_CHUNK, chunk_cameras
+    n, camera = chunk_cameras(words, poses), 8 * words * (1 + poses)
+    assert 1 <= n <= RENDER_CHUNK
+    # As many as fit (one at least, however large), up to RENDER_CHUNK.
+    assert n == 1 or n * camera <= CHUNK_BYTES
+    assert n == RENDER_CHUNK or (n + 1) * camera > CHUNK_BYTES

@@ -28,14 +28,14 @@ def test_a_batch_whose_worker_dies_is_rendered_again(write_cell, optimization_ce
                                  candidate_cameras(problem, 6, 1).ravel()).cameras
     workers = VisibilityWorkers(bundle_scenario(path), None, evaluator.positions(), 2)
     try:
-        workers.compute_many(cameras[:2])  # the worker processes are up
+        list(workers.compute_many(cameras[:2]))  # the worker processes are up
         victim = next(iter(workers.pool._processes.values()))
         os.kill(victim.pid, signal.SIGKILL)
         victim.join(30)  # dead, so the pool is broken before the next batch, however loaded
         deadline = time.monotonic() + 30
         while not workers.pool._broken and time.monotonic() < deadline:
             time.sleep(0.05)
-        computed = workers.compute_many(cameras)
+        computed = list(workers.compute_many(cameras))
     finally:
         workers.close()
     assert "a render worker died" in capfd.readouterr().err
@@ -53,7 +53,7 @@ def test_workers_render_each_camera_with_its_sensor(write_cell, optimization_cel
     cameras = [dataclasses.replace(pose, sensor=s) for s in (None, "d455", "femto_bolt")]
     workers = VisibilityWorkers(bundle_scenario(path), None, evaluator.positions(), 2)
     try:
-        computed = workers.compute_many(cameras)
+        computed = list(workers.compute_many(cameras))
     finally:
         workers.close()
     expected = [evaluator.renderer.compute(camera) for camera in cameras]
