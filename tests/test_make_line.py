@@ -86,3 +86,21 @@ def test_the_replicated_manual_layout_leaves_about_twice_the_cells_volume_uncove
         assert 1.7 * cell_m3 <= line_m3 <= 2.0 * cell_m3, (a.name, line_m3, cell_m3)
         assert a.summary.critical == {"c1_shared_table": pytest.approx(1.0),
                                       "c2_shared_table": pytest.approx(1.0)}
+
+
+def test_a_cell_with_other_directives_or_a_shared_model_on_a_model_is_refused_by_name(tmp_path):
+    make_line = load_tool("make_line")
+    text = (ROOT / "scenarios" / "three_arm_cell.yaml").read_text()
+    frame = text.replace("directives:\n", "directives:\n  - add_frame: {name: mark, X_PF: "
+                         "{base_frame: world, translation: [0, 0, 0]}}\n", 1)
+    (tmp_path / "frame.yaml").write_text(frame)
+    with pytest.raises(SystemExit, match="add_model and add_weld directives only"):
+        make_line.line_scenario(tmp_path / "frame.yaml", 2)
+    on_table = text.replace("      parent: world\n      child: bin_c::base",
+                            "      parent: shared_table::base\n      child: bin_c::base", 1)
+    assert on_table != text
+    (tmp_path / "on_table.yaml").write_text(on_table)
+    with pytest.raises(SystemExit, match="'bin_c' is welded to another model"):
+        make_line.line_scenario(tmp_path / "on_table.yaml", 2, ["bin_c"])
+    with pytest.raises(SystemExit, match="a model is welded to 'shared_table'"):
+        make_line.line_scenario(tmp_path / "on_table.yaml", 2, ["shared_table"])

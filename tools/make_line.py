@@ -114,11 +114,14 @@ def _shifted_directives(directives: list[dict], prefix: str, dx: float, source: 
     return out
 
 
-def _model_of(directive: dict) -> str:
-    """The model an ``add_model`` adds or an ``add_weld`` welds (its child's)."""
+def _model_of(directive: dict) -> str | None:
+    """The model an ``add_model`` adds or an ``add_weld`` welds (its child's); None
+    for another directive (_shifted_directives refuses those)."""
     if "add_model" in directive:
         return directive["add_model"]["name"]
-    return directive["add_weld"]["child"].split("::")[0]
+    if "add_weld" in directive:
+        return directive["add_weld"]["child"].split("::")[0]
+    return None
 
 
 def _x_extent(cell, model: str, source: Path) -> tuple[float, float]:
@@ -221,22 +224,27 @@ def line_scenario(cell_file: Path, cells: int, shared: list[str] | None = None
             named.setdefault(name, line_pose(pose.q))
             names.append(name)
         line_scenarios.append({"name": entry.name, "aggregate": entry.aggregate, "poses": names})
-    names = {_model_of(d) for d in data["directives"] if "add_model" in d}
+    models = {_model_of(d) for d in data["directives"] if "add_model" in d}
     if shared is None:
-        shared = [name for name in SHARED if name in names]
+        shared = [name for name in SHARED if name in models]
+    welds = [d["add_weld"] for d in data["directives"] if "add_weld" in d]
     for name in shared:
-        if name not in names:
+        if name not in models:
             raise SystemExit(f"--shared: {cell_file} has no model '{name}'")
-        if any(d["add_weld"]["parent"].split("::")[0] == name
-               for d in data["directives"] if "add_weld" in d):
+        if any(weld["parent"].split("::")[0] == name for weld in welds):
             raise SystemExit(f"--shared: {cell_file}: a model is welded to '{name}'; "
+                             "only models welded to the world, with none on them, can be "
+                             "shared")
+        if any(weld["child"].split("::")[0] == name and weld["parent"] != WORLD
+               for weld in welds):
+            raise SystemExit(f"--shared: {cell_file}: '{name}' is welded to another model; "
                              "only models welded to the world can be shared")
     own = [d for d in data["directives"] if _model_of(d) not in shared]
-    directives = [d for name in shared
-                  for d in _shared_directives(
-                      data["directives"], [name],
-                      floor_shifts(np.subtract(*_x_extent(cell, name, cell_file)[::-1]),
-                                   (cells - 1) * pitch), cell_file)]
+    directives = []
+    for name in shared:
+        lo, hi = _x_extent(cell, name, cell_file)
+        directives += _shared_directives(data["directives"], [name],
+                                         floor_shifts(hi - lo, (cells - 1) * pitch), cell_file)
     directives += [d for k in range(1, cells + 1)
                    for d in _shifted_directives(own, cell_prefix(k), (k - 1) * pitch,
                                                 cell_file)]
