@@ -240,8 +240,8 @@ def _reached(o_block, n_block):
 @numba.njit(cache=True, boundscheck=False)
 def _moved_ratios(levels, arena, o_offset, o_first, o_length, n_offsets, n_firsts, n_lengths,
                   poses, indices, weights, min_cameras, out):
-    """out[c]: _region_ratios of the counted layout with block o's camera replaced by
-    block c of the n blocks, voxel by voxel in the region's order."""
+    """out[c, k]: _region_ratios in pose poses[k] of the counted layout with block o's
+    camera replaced by block c of the n blocks, voxel by voxel in the region's order."""
     for c in range(n_offsets.size):
         n_offset, n_first, n_length = n_offsets[c], n_firsts[c], n_lengths[c]
         for k in range(poses.size):

@@ -30,6 +30,9 @@ from drake_occl.evaluation.camera_visibility import VisibilityLibrary, camera_ke
 from drake_occl.optimization.camera_encoding import camera_distances
 from drake_occl.optimization.placement import CameraPlacementProblem
 
+# Trials swap_search scores together: the ones after a block's first improvement are
+# scored again against the new base, so a block is a batch, not the whole list.
+SWAP_BLOCK = 64
 # Score added per unit of summed constraint violation (G > 0, covered ratio short of
 # min_covered): 1 % of a region missing outweighs 10 % of the work space uncovered.
 VIOLATION_PENALTY = 1000.0
@@ -108,10 +111,7 @@ class MoveScorer:
         index = self._moved(cameras)
         if self.counts is None or index is None:
             return _score_of(self.problem, trial, self.weights)
-        figures = self.problem.evaluator.moved_figures(
-            self.counts, self.cameras, index, cameras[index], self.problem.objective_names)
-        F, G = self.problem.objectives_from(layout, *figures)
-        return chebyshev_score(F, G, self.weights, len(self.problem.objective_names))
+        return float(self.scores(index, cameras[index:index + 1])[0])
 
     def scores(self, index: int, cameras: Sequence[CameraPose]) -> np.ndarray:
         """(L,) float64: the scores of the base layout with camera ``index`` replaced by
@@ -169,17 +169,17 @@ def swap_search(problem: CameraPlacementProblem, x: np.ndarray, candidates: np.n
     for _ in range(max_passes):
         improved = False
         for i in range(len(chosen)):
-            start = 0
-            while start < len(candidates):
-                scorer = MoveScorer(problem, np.concatenate(chosen), weights)
-                scores = _scores_in_batches(problem.evaluator.library, cameras[start:],
-                                            scorer, i)
+            scorer, start = MoveScorer(problem, np.concatenate(chosen), weights), 0
+            while start < len(candidates):  # a block of trials at a time
+                scores = _scores_in_batches(problem.evaluator.library,
+                                            cameras[start:start + SWAP_BLOCK], scorer, i)
                 better = np.flatnonzero(scores < best - 1e-12)
                 if not len(better):
-                    break
+                    start += SWAP_BLOCK
+                    continue
                 k = start + int(better[0])
                 best, chosen[i], improved = float(scores[better[0]]), candidates[k], True
-                start = k + 1
+                scorer, start = MoveScorer(problem, np.concatenate(chosen), weights), k + 1
         if not improved:
             break
     return np.concatenate(chosen)
@@ -188,8 +188,9 @@ def swap_search(problem: CameraPlacementProblem, x: np.ndarray, candidates: np.n
 def relocated(problem: CameraPlacementProblem, x: np.ndarray, camera: int,
               candidates: np.ndarray, min_distance: float) -> np.ndarray | None:
     """Layout ``x`` (width * M,) with camera ``camera`` moved to the best of the
-    ``candidates`` (L, width, rendered already) that lie at least ``min_distance``
-    (camera_distances) from where it was: a large move out of a local optimum.
+    ``candidates`` (L, width; those the library gave up are rendered again) that lie
+    at least ``min_distance`` (camera_distances) from where it was: a large move out
+    of a local optimum.
     Returns the decision vector, or None when no candidate is that far."""
     encoding = problem.encoding
     cameras = np.asarray(x, dtype=float).reshape(-1, encoding.width)
@@ -206,17 +207,20 @@ def relocated(problem: CameraPlacementProblem, x: np.ndarray, camera: int,
 def _scores_in_batches(library: VisibilityLibrary, cameras: Sequence[CameraPose],
                        scorer: MoveScorer, index: int) -> np.ndarray:
     """(len(cameras),) float64: MoveScorer.scores of camera ``index`` replaced by each
-    camera, first for the cameras the library holds, then for those it gave up (a
-    library that holds fewer than all of them), rendered again in batches of half
-    of what it holds rather than one by one: the same scores."""
-    stored = [k for k, camera in enumerate(cameras) if camera in library]
-    given_up = [k for k, camera in enumerate(cameras) if camera not in library]
-    step = max(1, len(library) // 2)
+    camera: first of those the library holds, then of those it gave up (a library
+    that holds fewer than all of them), rendered again in batches of half of what it
+    holds rather than one by one, each round scoring the ones it holds then: the
+    same scores, and never more cameras kept at once than the library held."""
     scores = np.empty(len(cameras))
-    for batch in [stored] + [given_up[i:i + step] for i in range(0, len(given_up), step)]:
-        if batch:
-            library.ensure([cameras[k] for k in batch])
-            scores[batch] = scorer.scores(index, [cameras[k] for k in batch])
+    todo = list(range(len(cameras)))
+    while todo:
+        held = [k for k in todo if cameras[k] in library]
+        if held:
+            scores[held] = scorer.scores(index, [cameras[k] for k in held])
+            done = set(held)
+            todo = [k for k in todo if k not in done]
+        if todo:
+            library.ensure([cameras[k] for k in todo[:max(1, len(library) // 2)]])
     return scores
 
 

@@ -7,8 +7,8 @@ the scenario file and every file it references (scenario_bundle: a Dask worker
 may see neither our working directory nor the scenario's folder) and the run's
 pose positions, and returns packed bit sets, so results are
 identical to computing in the main process. A worker process that dies (one
-segfaulted under VTK in some 15,000 cameras rendered here) costs its batch
-being rendered again by new workers, not the run.
+segfaulted under VTK in some 15,000 cameras rendered here) costs the chunks of its
+batch not handed back yet being rendered again by new workers, not the run.
 """
 
 import contextlib
@@ -140,8 +140,8 @@ class VisibilityWorkers:
         workers = len(self.client.scheduler_info()["workers"])
         futures = self.client.map(_dask_compute, _chunks(cameras, workers, self.chunk),
                                   spec=self._spec_future, pure=False)
-        for future in futures:
-            yield from future.result()
+        while futures:  # each chunk's sets let go on the cluster once handed over
+            yield from futures.pop(0).result()
 
     def close(self) -> None:
         if self.pool is not None:

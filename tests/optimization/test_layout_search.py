@@ -111,6 +111,30 @@ def test_move_scorer_scores_many_trials_at_once_as_full_counts(problem, objectiv
     assert len(set(expected)) > 4  # the trials differ: the test could fail
 
 
+@pytest.mark.parametrize("block", [3, 64])
+def test_swap_search_takes_the_first_improving_candidate_as_a_trial_by_trial_search(
+        problem, monkeypatch, block):
+    """The reference: every trial counted in full, in turn, the base renewed on each
+    improvement (the search before trials were scored in blocks)."""
+    import drake_occl.optimization.layout_search as layout_search
+    monkeypatch.setattr(layout_search, "SWAP_BLOCK", block)
+    candidates = rendered(problem, candidate_cameras(problem, 14, 11))
+    start = np.concatenate(candidates[[4, 9]])
+    chosen, best, moves = list(start.reshape(2, -1)), score(problem, start), 0
+    for _ in range(4):
+        improved = False
+        for i in range(2):
+            for candidate in candidates:
+                trial = chosen[:i] + [candidate] + chosen[i + 1:]
+                trial_score = score(problem, np.concatenate(trial))
+                if trial_score < best - 1e-12:
+                    best, chosen, improved, moves = trial_score, trial, True, moves + 1
+        if not improved:
+            break
+    assert moves >= 2  # more than one swap: the blocks and the restarts matter
+    assert np.array_equal(swap_search(problem, start, candidates), np.concatenate(chosen))
+
+
 def test_seeding_from_more_candidates_than_the_library_holds_picks_the_same(problem):
     candidates = candidate_cameras(problem, 12, 3)
     cameras = layout_from_vector(problem.placement, candidates.ravel()).cameras
