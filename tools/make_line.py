@@ -242,9 +242,10 @@ def line_scenario(cell_file: Path, cells: int, shared: list[str] | None = None
     own = [d for d in data["directives"] if _model_of(d) not in shared]
     directives = []
     for name in shared:
-        lo, hi = _x_extent(cell, name, cell_file)
+        start, end = _x_extent(cell, name, cell_file)
         directives += _shared_directives(data["directives"], [name],
-                                         floor_shifts(hi - lo, (cells - 1) * pitch), cell_file)
+                                         floor_shifts(end - start, (cells - 1) * pitch),
+                                         cell_file)
     directives += [d for k in range(1, cells + 1)
                    for d in _shifted_directives(own, cell_prefix(k), (k - 1) * pitch,
                                                 cell_file)]
