@@ -160,21 +160,20 @@ def floor_shifts(length: float, span: float) -> list[float]:
     return [float(x) for x in np.linspace(0.0, span, tiles)]
 
 
-def _shared_directives(directives: list[dict], shared: list[str], shifts: list[float],
+def _shared_directives(directives: list[dict], shared: str, shifts: list[float],
                        source: Path) -> list[dict]:
-    """The shared models' directives, once per tile: ``<name>_<j>`` shifted by
-    shifts[j - 1] along x."""
+    """The directives of shared model ``shared``, once per tile: ``<shared>_<j>``
+    shifted by shifts[j - 1] along x."""
     out = []
     for j, dx in enumerate(shifts, start=1):
         for directive in directives:
-            name = _model_of(directive)
-            if name in shared:
+            if _model_of(directive) == shared:
                 tile = _shifted_directives([directive], "", dx, source)[0]
                 if "add_model" in tile:
-                    tile["add_model"]["name"] = f"{name}_{j}"
+                    tile["add_model"]["name"] = f"{shared}_{j}"
                 else:
                     tile["add_weld"]["child"] = tile["add_weld"]["child"].replace(
-                        name + "::", f"{name}_{j}::", 1)
+                        shared + "::", f"{shared}_{j}::", 1)
                 out.append(tile)
     return out
 
@@ -243,7 +242,7 @@ def line_scenario(cell_file: Path, cells: int, shared: list[str] | None = None
     directives = []
     for name in shared:
         start, end = _x_extent(cell, name, cell_file)
-        directives += _shared_directives(data["directives"], [name],
+        directives += _shared_directives(data["directives"], name,
                                          floor_shifts(end - start, (cells - 1) * pitch),
                                          cell_file)
     directives += [d for k in range(1, cells + 1)
