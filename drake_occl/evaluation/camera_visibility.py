@@ -334,11 +334,18 @@ class VisibilityLibrary:
 
     ``compute_many(cameras)`` computes what is missing (in this process or in
     workers), in batches that fit the limit, as an iterable of CameraVisibility in
-    order: each is stored as it comes. A camera's sets
-    live in one block of the preallocated uint64 ``arena``: its (1 + P) rows of n
-    words each (row 0 its in-frustum set, row 1 + p its covered set in pose p) from
-    word ``offset[slot]``, over the grid's words ``[first[slot], first[slot] +
-    length[slot])``; a layout is a (M,) array of slots, and its union needs no copy.
+    order: each is stored as it comes. A camera's sets live in one block of the
+    preallocated uint64 ``arena``, from word ``offset[slot]``, over the grid's words
+    ``[first[slot], first[slot] + length[slot])`` (n words): a layout is a (M,)
+    array of slots.
+
+    A block keeps the covered sets as their differences from pose 0's, word by
+    word (where the robots move only some of a camera's words change: a quarter
+    of them, measured on the default cell and a line), which takes less than half
+    the memory of every row; :func:`block_words` gives its layout. Row 0 is the
+    in-frustum set, row 1 + p the covered set in pose p (:meth:`row`, and
+    ``_decode`` / ``_decode_span`` in compiled code).
+
     The arena holds ``max_bytes`` (and always at least ``min_capacity`` cameras);
     past it the least recently used cameras give up their blocks (the others are
     moved together), and are computed again when asked for again: the limit costs
@@ -355,6 +362,7 @@ class VisibilityLibrary:
         self.offset = np.zeros(0, dtype=np.int64)  # per slot
         self.first = np.zeros(0, dtype=np.int64)
         self.length = np.zeros(0, dtype=np.int64)
+        self.size = np.zeros(0, dtype=np.int64)  # per slot, its block's words
         # camera key -> slot, least recent first
         self._slots: collections.OrderedDict[CameraKey, int] = collections.OrderedDict()
         self._free: list[int] = []
@@ -385,6 +393,11 @@ class VisibilityLibrary:
         """Memory the stored cameras take [bytes]."""
         return 8 * self._live
 
+    @property
+    def index(self) -> NDArray[np.uint32]:
+        """The arena's words as uint32: where the blocks' word indices are read."""
+        return self.arena.view(np.uint32)
+
     def blocks(self, slots: NDArray[np.int64]
                ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
         """(offset, first, length) of the slots' blocks, each (M,) int64."""
@@ -394,15 +407,16 @@ class VisibilityLibrary:
         """(words,) uint64 whole bit set of one camera's row (0: in frustum; 1 + p:
         covered in pose p)."""
         out = np.zeros(self.words, dtype=np.uint64)
-        n, start = self.length[slot], self.offset[slot] + row * self.length[slot]
-        out[self.first[slot]:self.first[slot] + n] = self.arena[start:start + n]
+        first, n = int(self.first[slot]), int(self.length[slot])
+        _decode(self.arena, self.index, int(self.offset[slot]), n, self.poses, row,
+                out[first:first + n])
         return out
 
     def _new_slot(self) -> int:
         if not self._free:
             grown = max(64, 2 * self.offset.size)
             self._free = list(range(grown - 1, self.offset.size - 1, -1))
-            for name in ("offset", "first", "length"):
+            for name in ("offset", "first", "length", "size"):
                 array = np.zeros(grown, dtype=np.int64)
                 array[:getattr(self, name).size] = getattr(self, name)
                 setattr(self, name, array)
@@ -421,7 +435,7 @@ class VisibilityLibrary:
                 break
             if old not in keep:
                 slot = self._slots.pop(old)
-                self._live -= int(self.length[slot]) * (1 + self.poses)
+                self._live -= int(self.size[slot])
                 self._free.append(slot)
                 self.evictions += 1
         arena = self.arena
@@ -431,7 +445,7 @@ class VisibilityLibrary:
             arena = np.empty(max(2 * arena.size, self._live + size), dtype=np.uint64)
         end = 0
         for slot in sorted(self._slots.values(), key=lambda s: self.offset[s]):
-            block = int(self.length[slot]) * (1 + self.poses)
+            block = int(self.size[slot])
             start = int(self.offset[slot])
             arena[end:end + block] = self.arena[start:start + block]  # overlaps move down
             self.offset[slot] = end
@@ -442,14 +456,27 @@ class VisibilityLibrary:
         if not self.words:
             self.words, self.poses = visibility.words, visibility.covered.shape[0]
             self.arena = np.empty(self.max_bytes // 8, dtype=np.uint64)
-        n = visibility.in_frustum.size
-        size = n * (1 + self.poses)
+        n, covered = visibility.in_frustum.size, visibility.covered
+        # Pose by pose, the words that differ from pose 0's (in pose order, then
+        # word order), and where each pose's start.
+        changed = covered[1:] != covered[:1]
+        poses_of, words_of = np.nonzero(changed)
+        starts = np.zeros(self.poses + 1, dtype=np.uint64)
+        starts[2:] = np.cumsum(np.bincount(poses_of, minlength=self.poses - 1))
+        size = block_words(n, self.poses, len(words_of))
         if self._end + size > self.arena.size:
             self._make_room(size, keep)
         slot = self._new_slot()
-        self.offset[slot], self.first[slot], self.length[slot] = self._end, visibility.first, n
-        self.arena[self._end:self._end + n] = visibility.in_frustum
-        self.arena[self._end + n:self._end + size] = visibility.covered.ravel()
+        start = self._end
+        self.offset[slot], self.first[slot], self.length[slot] = start, visibility.first, n
+        self.size[slot] = size
+        table, values = start + 2 * n, start + 2 * n + self.poses + 1
+        self.arena[start:start + n] = visibility.in_frustum
+        self.arena[start + n:table] = covered[0]
+        self.arena[table:values] = starts
+        self.arena[values:values + len(words_of)] = covered[1:][changed]
+        at = 2 * (values + len(words_of))
+        self.index[at:at + len(words_of)] = words_of
         self._end += size
         self._live += size
         self._largest = max(self._largest, size)
@@ -526,6 +553,68 @@ class VoxelWeights:
         """(J,) int64: the words that hold partial voxels, ascending."""
 
 
+def block_words(length: int, poses: int, changes: int) -> int:
+    """The arena words of one camera's block, over ``length`` words on ``poses``
+    poses with ``changes`` covered words that differ from pose 0's. In order:
+    the in-frustum set (length), pose 0's covered set (length), poses + 1 starts
+    (where each pose's changes begin among them, as uint64), the changed words'
+    values (changes) and their indices in the range (changes uint32, two to a
+    word)."""
+    return 2 * length + poses + 1 + changes + (changes + 1) // 2
+
+
+@numba.njit(cache=True, inline="always")
+def _changes(arena, offset, length, poses, row):
+    """Where row ``row`` >= 1 of the block at ``offset`` keeps its changes from pose
+    0: (start, end) among the block's changes, and the arena word of their values
+    and the uint32 element of their indices (block_words' layout)."""
+    table = offset + 2 * length
+    values = table + poses + 1
+    return (np.int64(arena[table + row - 1]), np.int64(arena[table + row]), values,
+            2 * (values + np.int64(arena[table + poses])))
+
+
+@numba.njit(cache=True, inline="always")
+def _first_change(index, at, start, end, j):
+    """The first of changes [start, end) at word j of the range or past it
+    (bisection: their indices ascend)."""
+    while start < end:
+        mid = (start + end) >> 1
+        if np.int64(index[at + mid]) < j:
+            start = mid + 1
+        else:
+            end = mid
+    return start
+
+
+@numba.njit(cache=True, inline="always")
+def _decode_span(arena, index, offset, first, length, poses, row, lo, hi, out):
+    """Writes the grid's words [lo, hi) of row ``row`` (0: in frustum; 1 + p:
+    covered in pose p) of the block at ``offset`` (over words [first, first +
+    length) on ``poses`` poses) into ``out`` (hi - lo,): 0 outside the block."""
+    out[:] = 0
+    a, b = max(lo, first), min(hi, first + length)
+    if a >= b:  # no block (an empty camera, slot -1 of a trial), or none of it
+        return
+    source = offset + (length if row else 0) - first
+    out[a - lo:b - lo] = arena[source + a:source + b]
+    if row == 0:
+        return
+    start, end, values, at = _changes(arena, offset, length, poses, row)
+    for j in range(_first_change(index, at, start, end, a - first), end):
+        w = first + np.int64(index[at + j])
+        if w >= b:
+            break
+        out[w - lo] = arena[values + j]
+
+
+@numba.njit(cache=True, inline="always")
+def _decode(arena, index, offset, length, poses, row, out):
+    """Writes row ``row`` of the block at ``offset`` (``length`` words) into ``out``
+    (length,): _decode_span over the whole block."""
+    _decode_span(arena, index, offset, 0, length, poses, row, 0, length, out)
+
+
 def layout_volumes(library: VisibilityLibrary, slots: NDArray[np.int64], weights: VoxelWeights,
                    pose_indices: PoseIndices) -> tuple[NDArray[np.float64], float]:
     """Covered and in-sight volume of a layout, per pose.
@@ -540,10 +629,10 @@ def layout_volumes(library: VisibilityLibrary, slots: NDArray[np.int64], weights
     in_sight = np.zeros(1)
     if len(slots):
         blocks = library.blocks(slots)
-        _union_volumes(library.arena, *blocks, _rows(pose_indices), library.words,
-                       weights.full, weights.offsets, weights.bits, weights.delta, out)
-        _union_volumes(library.arena, *blocks, np.zeros(1, np.int64), library.words,
-                       weights.full, weights.offsets, weights.bits, weights.delta, in_sight)
+        for rows, into in ((_rows(pose_indices), out), (np.zeros(1, np.int64), in_sight)):
+            _union_volumes(library.arena, library.index, *blocks, library.poses, rows,
+                           library.words, weights.full, weights.offsets, weights.bits,
+                           weights.delta, into)
     return out, float(in_sight[0])
 
 
@@ -559,9 +648,9 @@ def coverage_depth(library: VisibilityLibrary, slots: NDArray[np.int64], weights
     covered volume of :func:`layout_volumes`; the columns never increase."""
     out = np.zeros((len(pose_indices), len(slots)))
     if len(slots):
-        _depth_volumes(library.arena, *library.blocks(slots), _rows(pose_indices),
-                       library.words, weights.full, weights.offsets, weights.bits,
-                       weights.delta, out)
+        _depth_volumes(library.arena, library.index, *library.blocks(slots), library.poses,
+                       _rows(pose_indices), library.words, weights.full, weights.offsets,
+                       weights.bits, weights.delta, out)
     return out
 
 
@@ -577,7 +666,8 @@ def region_ratios(library: VisibilityLibrary, slots: NDArray[np.int64], region_i
     region has no free volume.
     """
     out = np.empty(len(pose_indices))
-    _region_ratios(library.arena, *library.blocks(slots), _rows(pose_indices),
+    _region_ratios(library.arena, library.index, *library.blocks(slots), library.poses,
+                   _rows(pose_indices),
                    np.asarray(region_indices, dtype=np.int64), region_weights,
                    int(min_cameras), out)
     return out
@@ -650,26 +740,27 @@ def _span(firsts, lengths, words):
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _union_volumes(arena, offsets, firsts, lengths, rows, words, full, woffsets, bits, delta,
-                   out):
+def _union_volumes(arena, index, offsets, firsts, lengths, poses, rows, words, full, woffsets,
+                   bits, delta, out):
     """Per k, the volume of the union over the blocks (offsets, firsts, lengths) of
     their row rows[k]."""
     lo, hi = _span(firsts, lengths, words)
     union = np.zeros(words, dtype=np.uint64)
+    scratch = np.empty(max(1, hi - lo), dtype=np.uint64)
     for k in range(rows.size):
         union[lo:hi] = 0
         for c in range(offsets.size):
             n, f = lengths[c], firsts[c]
-            start = offsets[c] + rows[k] * n
-            row, into = arena[start:start + n], union[f:f + n]  # views: a vectorized loop
+            row, into = scratch[:n], union[f:f + n]  # views: a vectorized loop
+            _decode(arena, index, offsets[c], n, poses, rows[k], row)
             for j in range(n):
                 into[j] |= row[j]
         out[k] = _set_volume(union, lo, hi, full, woffsets, bits, delta)
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _depth_volumes(arena, offsets, firsts, lengths, rows, words, full, woffsets, bits, delta,
-                   out):
+def _depth_volumes(arena, index, offsets, firsts, lengths, poses, rows, words, full, woffsets,
+                   bits, delta, out):
     """out[k, j]: the volume of the voxels in at least j + 1 of the blocks' row
     rows[k]. Bit-sliced: ``at_least[j]`` is the set of voxels in at least j + 1 of
     the cameras taken so far; camera c's row adds itself to each level j where the
@@ -677,12 +768,13 @@ def _depth_volumes(arena, offsets, firsts, lengths, rows, words, full, woffsets,
     m = offsets.size
     lo, hi = _span(firsts, lengths, words)
     at_least = np.zeros((m, words), dtype=np.uint64)
+    scratch = np.empty(max(1, hi - lo), dtype=np.uint64)
     for k in range(rows.size):
         at_least[:, lo:hi] = 0
         for c in range(m):
             n, f = lengths[c], firsts[c]
-            start = offsets[c] + rows[k] * n
-            row = arena[start:start + n]
+            row = scratch[:n]
+            _decode(arena, index, offsets[c], n, poses, rows[k], row)
             for j in range(c, 0, -1):
                 into, below = at_least[j, f:f + n], at_least[j - 1, f:f + n]
                 for w in range(n):
@@ -695,9 +787,17 @@ def _depth_volumes(arena, offsets, firsts, lengths, rows, words, full, woffsets,
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _region_ratios(arena, offsets, firsts, lengths, rows, indices, weights, min_cameras, out):
+def _region_ratios(arena, index, offsets, firsts, lengths, poses, rows, indices, weights,
+                   min_cameras, out):
+    """out[k]: the share of the region's weight (``weights[k]``, per voxel of
+    ``indices``) in at least ``min_cameras`` of the blocks' row rows[k]."""
     m = offsets.size
+    lo, hi = _region_span(indices)
+    seen_words = np.empty((m, hi - lo), dtype=np.uint64)
     for k in range(rows.size):
+        for c in range(m):  # the region's words of each camera's row, decoded once
+            _decode_span(arena, index, offsets[c], firsts[c], lengths[c], poses, rows[k], lo,
+                         hi, seen_words[c])
         seen = 0.0
         total = 0.0
         for r in range(indices.size):
@@ -706,15 +806,20 @@ def _region_ratios(arena, offsets, firsts, lengths, rows, indices, weights, min_
                 continue
             total += weight
             i = indices[r]
-            w, b = i >> 6, np.uint64(i & 63)
+            w, b = (i >> 6) - lo, np.uint64(i & 63)
             cameras = 0
             for c in range(m):
-                j = w - firsts[c]
-                if j < 0 or j >= lengths[c]:
-                    continue
-                if (arena[offsets[c] + rows[k] * lengths[c] + j] >> b) & np.uint64(1):
+                if (seen_words[c, w] >> b) & np.uint64(1):
                     cameras += 1
                     if cameras >= min_cameras:
                         seen += weight
                         break
         out[k] = seen / total if total > 0.0 else 1.0
+
+
+@numba.njit(cache=True)
+def _region_span(indices):
+    """[lo, hi): the words a region's voxel indices lie in (lo = hi when none)."""
+    if indices.size == 0:
+        return 0, 0
+    return indices.min() >> 6, (indices.max() >> 6) + 1

@@ -24,6 +24,9 @@ from drake_occl.evaluation.camera_visibility import (
     PoseIndices,
     VisibilityLibrary,
     VoxelWeights,
+    _decode,
+    _decode_span,
+    _region_span,
     popcount,
 )
 
@@ -47,7 +50,8 @@ class LayoutCounts:
                              f"{library.words} words, not {poses} over {words}")
         self.levels = np.zeros((max(2, levels), poses, words), dtype=np.uint64)
         self.counts = np.zeros(poses, dtype=np.int64)
-        _count_levels(library.arena, *library.blocks(slots), self.levels, self.counts)
+        _count_levels(library.arena, library.index, *library.blocks(slots), library.poses,
+                      self.levels, self.counts)
         self._unmoved: dict[Hashable, float] = {}
 
     def reaches(self, library: VisibilityLibrary, old: int, new: int, words: tuple[int, int]
@@ -82,8 +86,9 @@ class LayoutCounts:
         """(L, K) float64 [m3]: :meth:`moved_volumes` for each slot of ``news`` (L,)
         int64 in turn, in one call (a search scores hundreds of trials per base)."""
         out = np.empty((len(news), len(pose_indices)))
-        _moved_volumes(self.levels, self.counts, library.arena, *_block(library, old),
-                       *_blocks(library, news), np.asarray(pose_indices, dtype=np.int64),
+        _moved_volumes(self.levels, self.counts, library.arena, library.index, library.poses,
+                       *_block(library, old), *_blocks(library, news),
+                       np.asarray(pose_indices, dtype=np.int64),
                        weights.full, weights.offsets, weights.bits, weights.delta,
                        weights.partial_words, out)
         return out
@@ -105,8 +110,9 @@ class LayoutCounts:
             raise ValueError(f"counts of {len(self.levels)} levels cannot tell a move's "
                              f"coverage by {min_cameras} cameras")
         out = np.empty((len(news), len(pose_indices)))
-        _moved_ratios(self.levels, library.arena, *_block(library, old),
-                      *_blocks(library, news), np.asarray(pose_indices, dtype=np.int64),
+        _moved_ratios(self.levels, library.arena, library.index, library.poses,
+                      *_block(library, old), *_blocks(library, news),
+                      np.asarray(pose_indices, dtype=np.int64),
                       np.asarray(region_indices, dtype=np.int64), region_weights,
                       max(1, int(min_cameras)), out)
         return out
@@ -140,15 +146,16 @@ def _block(library: VisibilityLibrary, slot: int) -> tuple[int, int, int]:
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _count_levels(arena, offsets, firsts, lengths, levels, counts):
+def _count_levels(arena, index, offsets, firsts, lengths, library_poses, levels, counts):
     """levels[j, p]: the voxels in at least j + 1 of the blocks' covered sets in pose
     p (levels past the last one dropped); counts[p]: level 0's bits."""
     top, poses, words = levels.shape
+    scratch = np.empty(max(1, lengths.max()) if lengths.size else 1, dtype=np.uint64)
     for p in range(poses):
         for c in range(offsets.size):
             n, f = lengths[c], firsts[c]
-            start = offsets[c] + (1 + p) * n
-            row = arena[start:start + n]  # views: vectorized loops
+            row = scratch[:n]  # views: vectorized loops
+            _decode(arena, index, offsets[c], n, library_poses, 1 + p, row)
             for j in range(min(c, top - 1), 0, -1):
                 into, below = levels[j, p, f:f + n], levels[j - 1, p, f:f + n]
                 for w in range(n):
@@ -163,12 +170,13 @@ def _count_levels(arena, offsets, firsts, lengths, levels, counts):
 
 
 @numba.njit(cache=True, inline="always")
-def _word(arena, offset, first, length, row, w):
-    """Word w of a block's row (0 outside its range)."""
+def _word(row, first, length, w):
+    """Word w of the grid in a decoded row over words [first, first + length) (0
+    outside it)."""
     j = w - first
     if j < 0 or j >= length:
         return np.uint64(0)
-    return arena[offset + row * length + j]
+    return row[j]
 
 
 @numba.njit(cache=True, inline="always")
@@ -184,23 +192,29 @@ def _moved_level(levels, k, p, w, o, n):
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _moved_volumes(levels, counts, arena, o_offset, o_first, o_length, n_offsets, n_firsts,
-                   n_lengths, poses, full, offsets, bits, delta, partial_words, out):
+def _moved_volumes(levels, counts, arena, index, library_poses, o_offset, o_first, o_length,
+                   n_offsets, n_firsts, n_lengths, poses, full, offsets, bits, delta,
+                   partial_words, out):
     """out[c, k]: the covered volume in pose poses[k] of the counted layout with block
     o's camera replaced by block c of the n blocks: the bit count corrected over the
     words the two reach (each block's range, not the gap between them), then the
     partial voxels' volumes summed in word order."""
+    olds = np.empty((poses.size, o_length), dtype=np.uint64)  # o's rows, decoded once
+    for k in range(poses.size):
+        _decode(arena, index, o_offset, o_length, library_poses, 1 + poses[k], olds[k])
+    new = np.empty(max(1, n_lengths.max()) if n_lengths.size else 1, dtype=np.uint64)
     for c in range(n_offsets.size):
         n_offset, n_first, n_length = n_offsets[c], n_firsts[c], n_lengths[c]
         a0, a1, b0, b1 = _reached((o_first, o_length), (n_first, n_length))
         for k in range(poses.size):
             p = poses[k]
-            row = 1 + p
+            old = olds[k]
+            _decode(arena, index, n_offset, n_length, library_poses, 1 + p, new[:n_length])
             count = counts[p]
             for segment in range(2):
                 for w in range(a0 if segment == 0 else b0, a1 if segment == 0 else b1):
-                    o = _word(arena, o_offset, o_first, o_length, row, w)
-                    n = _word(arena, n_offset, n_first, n_length, row, w)
+                    o = _word(old, o_first, o_length, w)
+                    n = _word(new, n_first, n_length, w)
                     if o == n:  # nothing leaves or joins: the count stays
                         continue
                     count += np.int64(popcount(_moved_level(levels, 1, p, w, o, n)))
@@ -209,9 +223,8 @@ def _moved_volumes(levels, counts, arena, o_offset, o_first, o_length, n_offsets
             for i in range(partial_words.size):
                 w = partial_words[i]
                 # Outside both blocks o = n = 0, and the moved word is level 0's.
-                word = _moved_level(levels, 1, p, w,
-                                    _word(arena, o_offset, o_first, o_length, row, w),
-                                    _word(arena, n_offset, n_first, n_length, row, w))
+                word = _moved_level(levels, 1, p, w, _word(old, o_first, o_length, w),
+                                    _word(new, n_first, n_length, w))
                 if word == 0:
                     continue
                 for j in range(offsets[w], offsets[w + 1]):
@@ -238,15 +251,21 @@ def _reached(o_block, n_block):
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _moved_ratios(levels, arena, o_offset, o_first, o_length, n_offsets, n_firsts, n_lengths,
-                  poses, indices, weights, min_cameras, out):
+def _moved_ratios(levels, arena, index, library_poses, o_offset, o_first, o_length, n_offsets,
+                  n_firsts, n_lengths, poses, indices, weights, min_cameras, out):
     """out[c, k]: _region_ratios in pose poses[k] of the counted layout with block o's
     camera replaced by block c of the n blocks, voxel by voxel in the region's order."""
+    lo, hi = _region_span(indices)
+    olds = np.empty((poses.size, hi - lo), dtype=np.uint64)  # o's region words, per pose
+    for k in range(poses.size):
+        _decode_span(arena, index, o_offset, o_first, o_length, library_poses, 1 + poses[k],
+                     lo, hi, olds[k])
+    new = np.empty(hi - lo, dtype=np.uint64)
     for c in range(n_offsets.size):
-        n_offset, n_first, n_length = n_offsets[c], n_firsts[c], n_lengths[c]
         for k in range(poses.size):
             p = poses[k]
-            row = 1 + p
+            _decode_span(arena, index, n_offsets[c], n_firsts[c], n_lengths[c], library_poses,
+                         1 + p, lo, hi, new)
             seen = 0.0
             total = 0.0
             for r in range(indices.size):
@@ -256,8 +275,7 @@ def _moved_ratios(levels, arena, o_offset, o_first, o_length, n_offsets, n_first
                 total += weight
                 i = indices[r]
                 w, b = i >> 6, np.uint64(i & 63)
-                o = _word(arena, o_offset, o_first, o_length, row, w)
-                n = _word(arena, n_offset, n_first, n_length, row, w)
-                if (_moved_level(levels, min_cameras, p, w, o, n) >> b) & np.uint64(1):
+                moved = _moved_level(levels, min_cameras, p, w, olds[k, w - lo], new[w - lo])
+                if (moved >> b) & np.uint64(1):
                     seen += weight
             out[c, k] = seen / total if total > 0.0 else 1.0

@@ -13,7 +13,9 @@ from drake_occl.evaluation.camera_visibility import (
     CameraVisibility,
     VisibilityLibrary,
     VoxelWeights,
+    block_words,
     layout_volumes,
+    region_ratios,
     unpack,
     word_count,
 )
@@ -193,6 +195,36 @@ def stored_library(visibilities, **kwargs):
     return library
 
 
+def test_a_block_keeps_the_poses_as_their_changes_from_pose_0_and_reads_back_every_word():
+    """Random sets where each pose changes a few words of pose 0's: every row reads
+    back bit for bit, whole (row) and word by word (region_ratios of one-voxel
+    regions), and the block takes the words block_words says, under the dense rows."""
+    rng = np.random.default_rng(7)
+    poses, n, words = 9, 40, 100
+    in_frustum = rng.integers(0, 2**63, n, dtype=np.uint64)
+    covered = np.repeat(rng.integers(0, 2**63, (1, n), dtype=np.uint64), poses, axis=0)
+    for p in range(1, poses):  # pose 1 changes none, the others up to a quarter
+        changed = rng.choice(n, size=rng.integers(0, n // 4) if p > 1 else 0, replace=False)
+        covered[p, changed] = rng.integers(0, 2**63, len(changed), dtype=np.uint64)
+    first = 30
+    visibility = CameraVisibility(words, first, in_frustum, covered)
+    library = VisibilityLibrary(lambda cameras: [visibility for _ in cameras])
+    placement = type("P", (), {"height": 2.0, "roll_deg": 0.0})
+    slot = library.slots(layout_from_vector(placement, [0, 0, 1, 2]).cameras)
+    changes = int(np.count_nonzero(covered[1:] != covered[0]))
+    assert library.nbytes == 8 * block_words(n, poses, changes) < visibility.nbytes
+    for row, expected in enumerate([in_frustum, *covered]):
+        dense = np.zeros(words, dtype=np.uint64)
+        dense[first:first + n] = expected
+        np.testing.assert_array_equal(library.row(slot[0], row), dense)
+    voxels = rng.choice(64 * words, size=300, replace=False)  # inside and outside the range
+    bits = np.stack([unpack(library.row(slot[0], 1 + p), 64 * words)[voxels]
+                     for p in range(poses)])
+    for r, voxel in enumerate(voxels):
+        ratios = region_ratios(library, slot, [voxel], np.ones((poses, 1)), np.arange(poses))
+        np.testing.assert_array_equal(ratios, bits[:, r].astype(float))
+
+
 def test_library_evicts_the_least_recent_camera_and_recomputes_it_exactly():
     computed = []
 
@@ -204,7 +236,7 @@ def test_library_evicts_the_least_recent_camera_and_recomputes_it_exactly():
 
     layouts = [layout_from_vector(type("P", (), {"height": 2.0, "roll_deg": 0.0}),
                                   [0, 0, pitch, yaw]) for pitch, yaw in ((1, 2), (3, 4), (5, 6))]
-    per_camera = 2 * 8 + 1 * 2 * 8  # in-frustum words + one pose of covered words
+    per_camera = 8 * block_words(2, 1, 0)  # two words over one pose
     library = VisibilityLibrary(compute_many, max_bytes=2 * per_camera, min_capacity=1)
     for layout in layouts:
         library.slots(layout.cameras)
@@ -223,7 +255,8 @@ def test_a_layout_the_library_cannot_hold_is_refused_and_a_long_list_is_not():
 
     placement = type("P", (), {"height": 2.0, "roll_deg": 0.0})
     cameras = layout_from_vector(placement, np.repeat(np.arange(10), 4)).cameras
-    library = VisibilityLibrary(compute_many, max_bytes=3 * 4 * 8, min_capacity=2)
+    library = VisibilityLibrary(compute_many, max_bytes=3 * 8 * block_words(2, 1, 0),
+                                min_capacity=2)
     library.ensure(cameras)  # ten cameras, three fit: the last three stay
     assert len(library) == 3 and library.evictions == 7 and library.misses == 10
     assert all(c in library for c in cameras[-3:])
@@ -266,7 +299,7 @@ def test_a_full_library_compacts_once_for_many_cameras():
                                             np.full((1, 1), c.pitch_deg, np.uint64))
                 for c in cameras]
 
-    per_camera = 2 * 8  # one in-frustum word + one pose's covered word
+    per_camera = 8 * block_words(1, 1, 0)  # one word over one pose, no changes
     library = VisibilityLibrary(compute_many, max_bytes=64 * per_camera, min_capacity=1)
     compactions = []
     make_room = library._make_room
