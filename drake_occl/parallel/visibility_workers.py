@@ -117,6 +117,9 @@ class VisibilityWorkers:
         """Yields the cameras' visibilities in order, chunk by chunk as the workers
         finish them; chunks not handed over yet when a worker dies are rendered
         again by new workers."""
+        if self.pool is None:  # a bound method kept past close() or a batch given up
+            raise RuntimeError("the render workers are closed, or were given up after they "
+                               "died on an earlier batch: start new VisibilityWorkers")
         chunks, done = _chunks(cameras, self.workers, self.chunk), 0
         for restart in range(POOL_RESTARTS + 1):
             try:

@@ -2,8 +2,8 @@
 
 import dataclasses
 import os
+import re
 import signal
-import time
 
 import numpy as np
 import pytest
@@ -20,29 +20,35 @@ from drake_occl.parallel.visibility_workers import VisibilityWorkers
 from tests.cells import load_tool
 
 
-def test_a_batch_whose_worker_dies_is_rendered_again(write_cell, optimization_cell_yaml, capfd):
+def test_a_worker_that_dies_in_the_middle_of_a_batch_costs_only_the_chunks_not_handed_over(
+        write_cell, optimization_cell_yaml, capfd):
+    """One camera to a chunk; a worker is killed once the first chunk is handed
+    over: the rest are rendered by new workers, every set exact, none twice."""
     path = write_cell(optimization_cell_yaml())
     evaluator = LayoutEvaluator(load_scenario(filename=path))
     problem = CameraPlacementProblem(evaluator, 2)
     cameras = layout_from_vector(problem.placement,
-                                 candidate_cameras(problem, 6, 1).ravel()).cameras
-    workers = VisibilityWorkers(bundle_scenario(path), None, evaluator.positions(), 2)
+                                 candidate_cameras(problem, 12, 1).ravel()).cameras
+    workers = VisibilityWorkers(bundle_scenario(path), None, evaluator.positions(), 2, chunk=1)
     try:
         list(workers.compute_many(cameras[:2]))  # the worker processes are up
+        batch = workers.compute_many(cameras)
+        computed = [next(batch)]
         victim = next(iter(workers.pool._processes.values()))
         os.kill(victim.pid, signal.SIGKILL)
-        victim.join(30)  # dead, so the pool is broken before the next batch, however loaded
-        deadline = time.monotonic() + 30
-        while not workers.pool._broken and time.monotonic() < deadline:
-            time.sleep(0.05)
-        computed = list(workers.compute_many(cameras))
+        computed += list(batch)
+        held = workers.compute_many
     finally:
         workers.close()
-    assert "a render worker died" in capfd.readouterr().err
+    again = re.search(r"render the (\d+) chunks of the batch", capfd.readouterr().err)
+    assert again and 1 <= int(again.group(1)) < len(cameras)  # not the first chunk
+    assert len(computed) == len(cameras)
     for camera, visibility in zip(cameras, computed):
         expected = evaluator.renderer.compute(camera)
         assert np.array_equal(visibility.covered, expected.covered)
         assert np.array_equal(visibility.in_frustum, expected.in_frustum)
+    with pytest.raises(RuntimeError, match="render workers are closed"):
+        next(held(cameras[:1]))  # kept past close(): a clear error, not an AttributeError
 
 
 @pytest.mark.slow
