@@ -324,12 +324,14 @@ def _seed_layouts(problem, config, manual, progress, clock):
         progress(f"seeding from the {len(held)} of {len(candidates)} candidates the library "
                  f"holds ({library.max_bytes / 2**20:.4g} MB)")
     for weights in _seed_weights(len(problem.objective_names)):
+        started = time.monotonic()
         x = greedy_swap(problem, held, problem.num_cameras, weights)
         seeds.append(x)
         F, G = problem.objectives_of(problem.layout(x))
         progress(f"greedy-and-swap seed (weights {weights.tolist()}): "
                  + ", ".join(f"{n} {f:.2f} %" for n, f in zip(problem.objective_names, F))
-                 + ("" if np.all(G <= 0) else "  (infeasible)"))
+                 + ("" if np.all(G <= 0) else "  (infeasible)")
+                 + f" in {_clock(time.monotonic() - started)}")
     return seeds, candidates
 
 
@@ -402,6 +404,8 @@ def _refined_front(problem, algorithm, config, progress, clock):
     library = problem.evaluator.library
     budget, started, best, kicks = config.budget("refine_cameras"), [], None, 0
     while budget > 0 and kicks < MAX_RELOCATIONS:
+        # A relocation's renders (none where the library holds far cameras) count too.
+        before, start_time = library.misses, time.monotonic()
         x = next((x for x in population
                   if not any(_near_copy(problem, x, s) for s in started)), None)
         if x is None:  # the population's basins are done: relocate a camera of the best
@@ -411,8 +415,7 @@ def _refined_front(problem, algorithm, config, progress, clock):
             if x is None:
                 continue
         started.append(x)
-        before, start_time = library.misses, time.monotonic()
-        x, score = refine(problem, x, budget)
+        x, score = refine(problem, x, budget - (library.misses - before))
         budget -= library.misses - before
         clock.rendered(library.misses - before, time.monotonic() - start_time)
         clock.refine_left = max(budget, 0)
@@ -420,7 +423,8 @@ def _refined_front(problem, algorithm, config, progress, clock):
         members.append((x, F, G))
         if best is None or score < best[1]:
             best = (x, score)
-        progress(f"refined start {len(started)} ({library.misses - before} cameras): "
+        progress(f"refined start {len(started)} ({library.misses - before} cameras in "
+                 f"{_clock(time.monotonic() - start_time)}): "
                  + ", ".join(f"{n} {f:.2f} %" for n, f in zip(problem.objective_names, F))
                  + f"; {max(budget, 0)} of {config.budget('refine_cameras')} cameras left, "
                  f"remaining {clock.remaining()}")

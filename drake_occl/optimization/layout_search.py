@@ -188,18 +188,24 @@ def swap_search(problem: CameraPlacementProblem, x: np.ndarray, candidates: np.n
 def relocated(problem: CameraPlacementProblem, x: np.ndarray, camera: int,
               candidates: np.ndarray, min_distance: float) -> np.ndarray | None:
     """Layout ``x`` (width * M,) with camera ``camera`` moved to the best of the
-    ``candidates`` (L, width; those the library gave up are rendered again) that lie
-    at least ``min_distance`` (camera_distances) from where it was: a large move out
-    of a local optimum.
+    ``candidates`` (L, width) that lie at least ``min_distance`` (camera_distances)
+    from where it was: a large move out of a local optimum. It chooses among those
+    the library holds, and renders those it gave up again only when it holds none
+    of them: a kick needs a far camera, not the best of every far one (at 2 cm, the
+    NSGA-II library's thousand cameras outgrow the library).
     Returns the decision vector, or None when no candidate is that far."""
     encoding = problem.encoding
+    library = problem.evaluator.library
     cameras = np.asarray(x, dtype=float).reshape(-1, encoding.width)
     far = candidates[camera_distances(cameras[camera], candidates, encoding.scale,
                                       encoding.yaw_index)[0] >= min_distance]
     if not len(far):
         return None
-    scores = _scores_in_batches(problem.evaluator.library, problem.layout(far.ravel()).cameras,
-                                MoveScorer(problem, x), camera)
+    far_cameras = problem.layout(far.ravel()).cameras
+    held = [k for k, c in enumerate(far_cameras) if c in library]
+    if held:
+        far, far_cameras = far[held], [far_cameras[k] for k in held]
+    scores = _scores_in_batches(library, far_cameras, MoveScorer(problem, x), camera)
     return np.concatenate([*cameras[:camera], far[int(np.argmin(scores))],
                            *cameras[camera + 1:]])
 

@@ -66,6 +66,23 @@ def test_relocated_moves_one_camera_at_least_the_distance_away(problem):
     assert relocated(problem, x, 1, candidates, 100.0) is None
 
 
+def test_relocated_chooses_among_the_far_cameras_the_library_holds(problem):
+    """Only half the candidates rendered: it picks the best far one of those and
+    renders nothing; given only cameras never rendered, it renders them."""
+    candidates = candidate_cameras(problem, 12, 3)
+    held, never = rendered(problem, candidates[:6]), candidates[6:]
+    x = np.concatenate(held[:2])
+    library = problem.evaluator.library
+    misses = library.misses
+    moved = relocated(problem, x, 1, candidates, 0.5)
+    assert library.misses == misses
+    far = [c for c in held if camera_distances(c, x[4:])[0, 0] >= 0.5]
+    assert len(far) and any(np.array_equal(moved[4:], c) for c in far)
+    assert score(problem, moved) == min(score(problem, np.concatenate([x[:4], c])) for c in far)
+    moved = relocated(problem, x, 1, never, 0.5)
+    assert library.misses > misses and any(np.array_equal(moved[4:], c) for c in never)
+
+
 def test_refine_never_worsens_and_renders_at_most_its_budget_and_a_round(problem):
     start = rendered(problem, candidate_cameras(problem, 2, 5)).ravel()
     library = problem.evaluator.library
