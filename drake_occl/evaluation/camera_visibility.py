@@ -339,10 +339,11 @@ class VisibilityLibrary:
     ``[first[slot], first[slot] + length[slot])`` (n words): a layout is a (M,)
     array of slots.
 
-    A block keeps the covered sets as their differences from pose 0's, word by
-    word (where the robots move only some of a camera's words change: a quarter
-    of them, measured on the default cell and a line), which takes less than half
-    the memory of every row; :func:`block_words` gives its layout. Row 0 is the
+    A block keeps the covered sets as their differences from a base row (per word,
+    the value most poses share), word by word: where the robots move, only some
+    of a camera's words change (a fifth to a quarter of them, measured on the
+    default cell and a line), so a block takes less than half the memory of every
+    row; :func:`block_words` gives its layout. Row 0 is the
     in-frustum set, row 1 + p the covered set in pose p (:meth:`row`, and
     ``_decode`` / ``_decode_span`` in compiled code).
 
@@ -394,9 +395,10 @@ class VisibilityLibrary:
         return 8 * self._live
 
     @property
-    def index(self) -> NDArray[np.uint32]:
-        """The arena's words as uint32: where the blocks' word indices are read."""
-        return self.arena.view(np.uint32)
+    def index(self) -> NDArray[np.unsignedinteger]:
+        """The arena's words as the blocks' word indices are kept: uint16 where the
+        grid has at most 2^16 words (every block's range then fits), else uint32."""
+        return self.arena.view(index_dtype(self.words))
 
     def blocks(self, slots: NDArray[np.int64]
                ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
@@ -457,13 +459,16 @@ class VisibilityLibrary:
             self.words, self.poses = visibility.words, visibility.covered.shape[0]
             self.arena = np.empty(self.max_bytes // 8, dtype=np.uint64)
         n, covered = visibility.in_frustum.size, visibility.covered
-        # Pose by pose, the words that differ from pose 0's (in pose order, then
+        base = np.empty(n, dtype=np.uint64)
+        _majority_row(covered, base)
+        # Pose by pose, the words that differ from the base row (in pose order, then
         # word order), and where each pose's start.
-        changed = covered[1:] != covered[:1]
+        changed = covered != base
         poses_of, words_of = np.nonzero(changed)
         starts = np.zeros(self.poses + 1, dtype=np.uint64)
-        starts[2:] = np.cumsum(np.bincount(poses_of, minlength=self.poses - 1))
-        size = block_words(n, self.poses, len(words_of))
+        starts[1:] = np.cumsum(np.bincount(poses_of, minlength=self.poses))
+        index = self.index
+        size = block_words(n, self.poses, len(words_of), index.itemsize)
         if self._end + size > self.arena.size:
             self._make_room(size, keep)
         slot = self._new_slot()
@@ -472,10 +477,10 @@ class VisibilityLibrary:
         self.size[slot] = size
         table, values = start + 2 * n, start + 2 * n + self.poses + 1
         self.arena[start:start + n] = visibility.in_frustum
-        self.arena[start + n:table] = covered[0]
+        self.arena[start + n:table] = base
         self.arena[table:values] = starts
-        self.arena[values:values + len(words_of)] = covered[1:][changed]
-        at = 2 * (values + len(words_of))
+        self.arena[values:values + len(words_of)] = covered[changed]
+        at = 8 // index.itemsize * (values + len(words_of))
         self.index[at:at + len(words_of)] = words_of
         self._end += size
         self._live += size
@@ -553,25 +558,47 @@ class VoxelWeights:
         """(J,) int64: the words that hold partial voxels, ascending."""
 
 
-def block_words(length: int, poses: int, changes: int) -> int:
+def block_words(length: int, poses: int, changes: int, index_bytes: int = 4) -> int:
     """The arena words of one camera's block, over ``length`` words on ``poses``
-    poses with ``changes`` covered words that differ from pose 0's. In order:
-    the in-frustum set (length), pose 0's covered set (length), poses + 1 starts
-    (where each pose's changes begin among them, as uint64), the changed words'
-    values (changes) and their indices in the range (changes uint32, two to a
-    word)."""
-    return 2 * length + poses + 1 + changes + (changes + 1) // 2
+    poses with ``changes`` covered words that differ from the base row's. In
+    order: the in-frustum set (length), the base row (length: per word, the value
+    most poses share), poses + 1 starts (where each pose's changes begin among
+    them, as uint64), the changed words' values (changes) and their indices in the
+    range (changes of ``index_bytes`` each, index_dtype's, packed into words)."""
+    return 2 * length + poses + 1 + changes + -(-changes * index_bytes // 8)
+
+
+def index_dtype(words: int) -> type[np.unsignedinteger]:
+    """The dtype of the blocks' word indices in a library over ``words``-word sets."""
+    return np.uint16 if words <= 2**16 else np.uint32
+
+
+@numba.njit(cache=True, boundscheck=False)
+def _majority_row(covered, out):
+    """out[j]: the value more than half of the rows of ``covered`` (P, n) hold in
+    word j where one does (Boyer-Moore vote), else one of their values: a base
+    row that most poses change least. One pass over the rows."""
+    for j in range(covered.shape[1]):
+        candidate, votes = covered[0, j], 0
+        for p in range(covered.shape[0]):
+            if votes == 0:
+                candidate, votes = covered[p, j], 1
+            elif covered[p, j] == candidate:
+                votes += 1
+            else:
+                votes -= 1
+        out[j] = candidate
 
 
 @numba.njit(cache=True, inline="always")
-def _changes(arena, offset, length, poses, row):
-    """Where row ``row`` >= 1 of the block at ``offset`` keeps its changes from pose
-    0: (start, end) among the block's changes, and the arena word of their values
-    and the uint32 element of their indices (block_words' layout)."""
+def _changes(arena, index, offset, length, poses, row):
+    """Where row ``row`` >= 1 of the block at ``offset`` keeps its changes from the
+    base row: (start, end) among the block's changes, and the arena word of their
+    values and the ``index`` element of their indices (block_words' layout)."""
     table = offset + 2 * length
     values = table + poses + 1
     return (np.int64(arena[table + row - 1]), np.int64(arena[table + row]), values,
-            2 * (values + np.int64(arena[table + poses])))
+            8 // index.itemsize * (values + np.int64(arena[table + poses])))
 
 
 @numba.njit(cache=True, inline="always")
@@ -600,7 +627,7 @@ def _decode_span(arena, index, offset, first, length, poses, row, lo, hi, out):
     out[a - lo:b - lo] = arena[source + a:source + b]
     if row == 0:
         return
-    start, end, values, at = _changes(arena, offset, length, poses, row)
+    start, end, values, at = _changes(arena, index, offset, length, poses, row)
     for j in range(_first_change(index, at, start, end, a - first), end):
         w = first + np.int64(index[at + j])
         if w >= b:

@@ -195,29 +195,38 @@ def stored_library(visibilities, **kwargs):
     return library
 
 
-def test_a_block_keeps_the_poses_as_their_changes_from_pose_0_and_reads_back_every_word():
-    """Random sets where each pose changes a few words of pose 0's: every row reads
-    back bit for bit, whole (row) and word by word (region_ratios of one-voxel
-    regions), and the block takes the words block_words says, under the dense rows."""
+@pytest.mark.parametrize("words, first", [(100, 30), (70000, 69900)])
+def test_a_block_keeps_the_poses_as_their_changes_from_a_base_row_and_reads_back_every_word(
+        words, first):
+    """Random sets where each word changes in at most 4 of the 9 poses: every row
+    reads back bit for bit, whole (row) and word by word (region_ratios of
+    one-voxel regions), and the block takes the words block_words says for the
+    changes from the value most poses share (16-bit indices on a grid of 100
+    words, 32-bit on one of 70,000), under the dense rows."""
     rng = np.random.default_rng(7)
-    poses, n, words = 9, 40, 100
+    poses, n = 9, 40
     in_frustum = rng.integers(0, 2**63, n, dtype=np.uint64)
     covered = np.repeat(rng.integers(0, 2**63, (1, n), dtype=np.uint64), poses, axis=0)
-    for p in range(1, poses):  # pose 1 changes none, the others up to a quarter
-        changed = rng.choice(n, size=rng.integers(0, n // 4) if p > 1 else 0, replace=False)
-        covered[p, changed] = rng.integers(0, 2**63, len(changed), dtype=np.uint64)
-    first = 30
+    for j in range(n):  # pose 0 among the changed ones too
+        changed = rng.choice(poses, size=rng.integers(0, 5), replace=False)
+        covered[changed, j] = rng.integers(0, 2**63, len(changed), dtype=np.uint64)
     visibility = CameraVisibility(words, first, in_frustum, covered)
     library = VisibilityLibrary(lambda cameras: [visibility for _ in cameras])
     placement = type("P", (), {"height": 2.0, "roll_deg": 0.0})
     slot = library.slots(layout_from_vector(placement, [0, 0, 1, 2]).cameras)
-    changes = int(np.count_nonzero(covered[1:] != covered[0]))
-    assert library.nbytes == 8 * block_words(n, poses, changes) < visibility.nbytes
+    majority = np.array([np.unique(column, return_counts=True)[0][np.argmax(
+        np.unique(column, return_counts=True)[1])] for column in covered.T])
+    changes = int(np.count_nonzero(covered != majority))
+    assert library.index.itemsize == (2 if words <= 2**16 else 4)
+    assert library.nbytes == 8 * block_words(n, poses, changes, library.index.itemsize)
+    assert library.nbytes < visibility.nbytes
     for row, expected in enumerate([in_frustum, *covered]):
         dense = np.zeros(words, dtype=np.uint64)
         dense[first:first + n] = expected
         np.testing.assert_array_equal(library.row(slot[0], row), dense)
-    voxels = rng.choice(64 * words, size=300, replace=False)  # inside and outside the range
+    # One-voxel regions inside the range and around it.
+    voxels = rng.choice(np.arange(64 * (first - 5), 64 * min(words, first + n + 5)), size=300,
+                        replace=False)
     bits = np.stack([unpack(library.row(slot[0], 1 + p), 64 * words)[voxels]
                      for p in range(poses)])
     for r, voxel in enumerate(voxels):
