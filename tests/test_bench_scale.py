@@ -58,3 +58,16 @@ def test_memory_is_sampled_as_the_resident_and_the_proportional_sets_of_the_tree
     # PSS splits the pages this process shares (its libraries): never more than RSS.
     assert 0 < pss <= rss
     assert bench._tree_memory(process, False)[1] == 0
+
+
+def test_an_untimed_warm_up_runs_before_the_first_timed_row(tmp_path, monkeypatch):
+    """numba compiles on first call: the first row must not pay for the others."""
+    bench = load_tool("bench_scale")
+    calls = []
+    monkeypatch.setattr(bench, "run_optimize",
+                        lambda scenario, out, voxel_size, flags: calls.append(("warm", voxel_size)))
+    monkeypatch.setattr(bench, "measure", lambda cells, voxel_size, flags, folder: (
+        calls.append(("timed", voxel_size)), row(cells, voxel_size, 1.0))[1])
+    monkeypatch.setattr(bench, "write_figures", lambda name, body, note: None)
+    assert bench.main(["--cells", "1", "3", "--keep", str(tmp_path)]) == 0
+    assert calls == [("warm", 0.2), ("timed", 0.05), ("timed", 0.05), ("timed", 0.02)]

@@ -89,6 +89,15 @@ def run_optimize(scenario: Path, out: Path, voxel_size: float, flags: list[str]
     return wall, peak, peak_pss
 
 
+def warm_up(folder: Path, workers: int) -> None:
+    """A small untimed run of the default cell (20 cm voxels, a few cameras): numba
+    compiles the kernels on their first call and caches them, so the first timed
+    row would pay that (about 10 s) and the later ones not."""
+    run_optimize(CELL, folder / "warm_up", 0.2,
+                 ["--population", "4", "--generations", "2", "--workers", str(workers),
+                  "--candidates", "8", "--densify-cameras", "4", "--refine-cameras", "4"])
+
+
 def measure(cells: int, voxel_size: float, flags: list[str], folder: Path) -> dict:
     """One line's figures (one cell: the default cell's own file)."""
     scenario = (CELL if cells == 1
@@ -192,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as scratch:
         folder = args.keep or Path(scratch)
         folder.mkdir(parents=True, exist_ok=True)
+        if runs:
+            warm_up(folder, args.workers)
         for cells, voxel_size in runs:
             fine = {"--population": args.fine_population,
                     "--generations": args.fine_generations} if voxel_size == FINE else {}
