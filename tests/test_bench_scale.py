@@ -70,4 +70,4 @@ def test_an_untimed_warm_up_runs_before_the_first_timed_row(tmp_path, monkeypatc
         calls.append(("timed", voxel_size)), row(cells, voxel_size, 1.0))[1])
     monkeypatch.setattr(bench, "write_figures", lambda name, body, note: None)
     assert bench.main(["--cells", "1", "3", "--keep", str(tmp_path)]) == 0
-    assert calls == [("warm", 0.2), ("timed", 0.05), ("timed", 0.05), ("timed", 0.02)]
+    assert calls == [("warm", 0.1), ("timed", 0.05), ("timed", 0.05), ("timed", 0.02)]

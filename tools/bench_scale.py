@@ -90,10 +90,10 @@ def run_optimize(scenario: Path, out: Path, voxel_size: float, flags: list[str]
 
 
 def warm_up(folder: Path, workers: int) -> None:
-    """A small untimed run of the default cell (20 cm voxels, a few cameras): numba
+    """A small untimed run of the default cell (10 cm voxels, a few cameras): numba
     compiles the kernels on their first call and caches them, so the first timed
     row would pay that (about 10 s) and the later ones not."""
-    run_optimize(CELL, folder / "warm_up", 0.2,
+    run_optimize(CELL, folder / "warm_up", 0.1,
                  ["--population", "4", "--generations", "2", "--workers", str(workers),
                   "--candidates", "8", "--densify-cameras", "4", "--refine-cameras", "4"])
 
