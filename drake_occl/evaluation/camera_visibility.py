@@ -467,8 +467,8 @@ class VisibilityLibrary:
         poses_of, words_of = np.nonzero(changed)
         starts = np.zeros(self.poses + 1, dtype=np.uint64)
         starts[1:] = np.cumsum(np.bincount(poses_of, minlength=self.poses))
-        index = self.index
-        size = block_words(n, self.poses, len(words_of), index.itemsize)
+        index_bytes = np.dtype(index_dtype(self.words)).itemsize
+        size = block_words(n, self.poses, len(words_of), index_bytes)
         if self._end + size > self.arena.size:
             self._make_room(size, keep)
         slot = self._new_slot()
@@ -480,7 +480,7 @@ class VisibilityLibrary:
         self.arena[start + n:table] = base
         self.arena[table:values] = starts
         self.arena[values:values + len(words_of)] = covered[changed]
-        at = 8 // index.itemsize * (values + len(words_of))
+        at = 8 // index_bytes * (values + len(words_of))
         self.index[at:at + len(words_of)] = words_of
         self._end += size
         self._live += size
