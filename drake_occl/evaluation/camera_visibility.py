@@ -223,7 +223,8 @@ class VisibilityRenderer:
         each pose's robots posed once per chunk, and without the bodies no camera of
         the chunk can see (RenderCulling). Posing the robots moves every geometry in
         the renderer, and VTK draws geometry far beyond the depth range: in a line of
-        cells both cost more than the render itself. The images are the same as
+        cells both cost more than the render itself. The bodies that stand still are
+        drawn once per camera (:meth:`_static_images`). The images are the same as
         camera by camera with every body."""
         cameras = list(cameras)
         X_WCs = [camera_transform(camera) for camera in cameras]
@@ -252,19 +253,47 @@ class VisibilityRenderer:
             by_sensor[camera.sensor].append(i)
         for sensor, members in by_sensor.items():
             cell, context = self._cell_of(sensor)
-            model = cell.camera_models[0]
-            self.culling(sensor).show(np.any([inside[i].any(axis=0) for i in members],
-                                             axis=0))
+            model, culling = cell.camera_models[0], self.culling(sensor)
+            seen = np.any([inside[i].any(axis=0) for i in members], axis=0)
+            backgrounds = self._static_images(sensor, [X_WCs[i] for i in members], seen)
+            if backgrounds is None:
+                culling.show(seen)
             for p, q in enumerate(self.poses):
                 if any(firsts[i][p] == p for i in members):
                     cell.set_positions(context, q)
-                for i in members:
+                for k, i in enumerate(members):
                     if firsts[i][p] < p:  # the same image as pose firsts[i][p]
                         images[i][p] = int(firsts[i][p])
                         continue
                     cell.set_camera_poses(context, [X_WCs[i]])
-                    images[i][p] = depth_thresholds(model.pool(cell.render_depth(context, 0)),
-                                                    model, self.tolerance)
+                    pooled = model.pool(cell.render_depth(context, 0))
+                    if backgrounds is not None:
+                        np.minimum(pooled, backgrounds[k], out=pooled)
+                    images[i][p] = depth_thresholds(pooled, model, self.tolerance)
+        return images
+
+    def _static_images(self, sensor: str | None, X_WCs: list[RigidTransform],
+                       seen: NDArray[np.bool_]) -> list[NDArray[np.float32]] | None:
+        """The pooled depth images of the bodies in ``seen`` (B,) bool that stand
+        still in every pose, one per camera at X_WCs, rendered once; the renderer then
+        shows the moving ones of ``seen`` only, whose images each pose composes with
+        these by a pixel-wise minimum. A depth image is the nearest surface per
+        pixel, and min-pooling commutes with the minimum: the composed images equal
+        those of every body in ``seen``, bit for bit (but where a still and a moving
+        face meet at equal depth, which either image measures alike). None, with the
+        renderer untouched, where ``seen`` holds no still body or no moving one."""
+        still = seen & self.bodies(sensor).static
+        if not still.any() or still.sum() == seen.sum():
+            return None
+        cell, context = self._cell_of(sensor)
+        culling = self.culling(sensor)
+        culling.show(still, min_hidden_share=0.0)
+        cell.set_positions(context, self.poses[0])  # "still" is so in the poses only
+        images = []
+        for X_WC in X_WCs:
+            cell.set_camera_poses(context, [X_WC])
+            images.append(cell.camera_models[0].pool(cell.render_depth(context, 0)))
+        culling.show(seen & ~still, min_hidden_share=0.0)
         return images
 
     def _pack(self, camera: CameraPose, X_WC: RigidTransform, thresholds: list[Any]

@@ -42,7 +42,8 @@ class FrustumBodies:
     body's frame; ``owner`` (G,) int64, its body's index among the B;
     ``always_inside`` (B,) bool, the bodies without a bounding sphere;
     ``body_indices`` (B,) int64, their BodyIndex in the plant (the same in every
-    diagram built from the scenario).
+    diagram built from the scenario); ``static`` (B,) bool, the bodies at the same
+    pose, exactly, in every one of the positions (welded fixtures, robot bases).
     """
 
     def __init__(self, cell: CellDiagram, camera: CameraConfig,
@@ -80,6 +81,7 @@ class FrustumBodies:
             plant.SetPositions(context, q)
             for b, body in enumerate(bodies):
                 self.body_poses[p, b] = plant.EvalBodyPoseInWorld(context, body).GetAsMatrix34()
+        self.static = np.all(self.body_poses == self.body_poses[:1], axis=(0, 2, 3))
         # What every camera tests: each geometry's sphere centre in the world per pose
         # (P, G, 3), and which body owns it (G, B).
         X_WG = self.body_poses[:, self.owner]

@@ -53,10 +53,12 @@ class RenderCulling:
         self.shown = np.ones(len(body_indices), dtype=bool)
         """(B,) bool: the bodies whose geometry the renderer draws now."""
 
-    def show(self, wanted: NDArray[np.bool_] | None = None) -> None:
+    def show(self, wanted: NDArray[np.bool_] | None = None,
+             min_hidden_share: float = MIN_HIDDEN_SHARE) -> None:
         """Draws the bodies ``wanted`` (None: all) and hides the others, when that
-        hides at least MIN_HIDDEN_SHARE of the geometries (else shows them all)."""
-        if wanted is None or self._sizes[~wanted].sum() < MIN_HIDDEN_SHARE * self._sizes.sum():
+        hides at least ``min_hidden_share`` of the geometries (else shows them all;
+        0: exactly ``wanted``, as a render of a part of the scene needs)."""
+        if wanted is None or self._sizes[~wanted].sum() < min_hidden_share * self._sizes.sum():
             wanted = np.ones_like(self.shown)
         for b in np.flatnonzero(self.shown & ~wanted):
             for geometry in self._geometries[b]:

@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pydrake.geometry import Box, Role
+from pydrake.multibody.tree import BodyIndex
 
 from drake_occl.config.layout import CameraPose, camera_transform
 from drake_occl.config.scenario import load_scenario
@@ -120,3 +121,15 @@ def _in_image(p_C, model):
     u = model.fx * p_C[0] / p_C[2] + model.cx
     v = model.fy * p_C[1] / p_C[2] + model.cy
     return 0 <= u <= model.width and 0 <= v <= model.height
+
+
+def test_the_bodies_that_stand_still_are_the_fixtures_and_the_robot_bases(evaluator):
+    bodies = evaluator.renderer.bodies()
+    plant = evaluator.renderer.cell.plant
+    names = [plant.get_body(BodyIndex(int(b))).scoped_name().to_string()
+             for b in bodies.body_indices]
+    still = {name for name, s in zip(names, bodies.static) if s}
+    assert still == {name for name in names if name.endswith("::base")}
+    assert {"floor::base", "shared_table::base", "arm_a::base"} <= still
+    # Every link of every arm moves in some pose (one_moves moves each arm).
+    assert not any(s for name, s in zip(names, bodies.static) if "::link_" in name)

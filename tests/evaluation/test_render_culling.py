@@ -74,3 +74,26 @@ def test_cameras_computed_in_culled_chunks_equal_algorithm_1(line_2):
             dense[visibility.first:visibility.first + visibility.covered.shape[1]] = \
                 visibility.covered[p]
             np.testing.assert_array_equal(unpack(dense, len(labels)), labels == COVERED)
+
+
+def test_still_bodies_rendered_once_compose_with_each_pose_into_the_full_image(line_2):
+    renderer = line_2.renderer
+    X_WC = camera_transform(ALONG)
+    seen = renderer.bodies().inside(X_WC).any(axis=0)
+    still = seen & renderer.bodies().static
+    assert still.any() and (seen & ~still).any()
+    full = [renderer.depth(X_WC, q) for q in renderer.poses]  # every body, pooled
+    backgrounds = renderer._static_images(None, [X_WC], seen)
+    assert (renderer.culling().shown == (seen & ~still)).all()  # the moving ones only
+    cell, context, model = renderer.cell, renderer.context, renderer.model()
+    moving_alone = 0
+    for q, expected in zip(renderer.poses, full):
+        cell.set_positions(context, q)
+        cell.set_camera_poses(context, [X_WC])
+        moving = model.pool(cell.render_depth(context, 0))
+        moving_alone += not np.array_equal(moving, expected)
+        np.testing.assert_array_equal(np.minimum(moving, backgrounds[0]), expected)
+    assert moving_alone == len(full)  # the still bodies' image matters in every pose
+    # Nothing to split where the bodies in view all move, or all stand still.
+    assert renderer._static_images(None, [X_WC], seen & ~still) is None
+    assert renderer._static_images(None, [X_WC], still) is None
