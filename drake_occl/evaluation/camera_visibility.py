@@ -443,6 +443,17 @@ class VisibilityLibrary:
                 out[first:first + n])
         return out
 
+    def frusta_meet(self, slot: int, slots: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """(L,) bool: whether the frustum of the camera in ``slot`` holds a voxel that
+        the frustum of each camera in ``slots`` (L,) int64 holds too. Where it does
+        not, no voxel counts both cameras: a move of one leaves what the other adds
+        as it was."""
+        out = np.empty(len(slots), dtype=bool)
+        _frusta_meet(self.arena, int(self.offset[slot]), int(self.first[slot]),
+                     int(self.length[slot]), *self.blocks(np.asarray(slots, dtype=np.int64)),
+                     out)
+        return out
+
     def _new_slot(self) -> int:
         if not self._free:
             grown = max(64, 2 * self.offset.size)
@@ -600,6 +611,21 @@ def block_words(length: int, poses: int, changes: int, index_bytes: int = 4) -> 
 def index_dtype(words: int) -> type[np.unsignedinteger]:
     """The dtype of the blocks' word indices in a library over ``words``-word sets."""
     return np.uint16 if words <= 2**16 else np.uint32
+
+
+@numba.njit(cache=True, boundscheck=False)
+def _frusta_meet(arena, offset, first, length, offsets, firsts, lengths, out):
+    """out[c]: whether block c's in-frustum words (the first of its block) share a bit
+    with the block at ``offset``'s over the words both ranges cover."""
+    for c in range(offsets.size):
+        lo, hi = max(first, firsts[c]), min(first + length, firsts[c] + lengths[c])
+        a, b = offset - first, offsets[c] - firsts[c]
+        meet = False
+        for w in range(lo, hi):
+            if arena[a + w] & arena[b + w]:
+                meet = True
+                break
+        out[c] = meet
 
 
 @numba.njit(cache=True, boundscheck=False)

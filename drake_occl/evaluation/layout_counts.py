@@ -52,7 +52,7 @@ class LayoutCounts:
         self.counts = np.zeros(poses, dtype=np.int64)
         _count_levels(library.arena, library.index, *library.blocks(slots), library.poses,
                       self.levels, self.counts)
-        self._unmoved: dict[Hashable, float] = {}
+        self._unmoved: dict[Hashable, NDArray[np.float64]] = {}
 
     def reaches(self, library: VisibilityLibrary, old: int, new: int, words: tuple[int, int]
                 ) -> bool:
@@ -60,16 +60,15 @@ class LayoutCounts:
         words ``words`` [first, end): a region there may change with the move."""
         return bool(self.reaching(library, old, np.array([new]), words)[0])
 
-    def unmoved_ratio(self, key: Hashable, library: VisibilityLibrary,
-                      region_indices: NDArray[np.int64], region_weights: NDArray[np.float64],
-                      pose_indices: PoseIndices, min_cameras: int = 1) -> float:
-        """The counted layout's lowest :func:`region_ratios` over ``pose_indices``,
-        computed once per ``key``: exactly what :meth:`moved_ratios` gives (its
-        minimum) for a move that :meth:`reaches` none of the region's words."""
+    def unmoved_ratios(self, key: Hashable, library: VisibilityLibrary,
+                       region_indices: NDArray[np.int64], region_weights: NDArray[np.float64],
+                       pose_indices: PoseIndices, min_cameras: int = 1) -> NDArray[np.float64]:
+        """(K,) float64: the counted layout's :func:`region_ratios` over
+        ``pose_indices``, computed once per ``key``: exactly what :meth:`moved_ratios`
+        gives for a move that :meth:`reaches` none of the region's words."""
         if key not in self._unmoved:
-            self._unmoved[key] = float(self.moved_ratios(
-                library, -1, -1, region_indices, region_weights, pose_indices,
-                min_cameras).min())
+            self._unmoved[key] = self.moved_ratios(
+                library, -1, -1, region_indices, region_weights, pose_indices, min_cameras)
         return self._unmoved[key]
 
     def moved_volumes(self, library: VisibilityLibrary, old: int, new: int,

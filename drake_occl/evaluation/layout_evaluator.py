@@ -304,7 +304,7 @@ class LayoutEvaluator:
         uncovered, critical = {}, {}
         for pose_set in self.pose_sets(names):
             covered, _, ratios = self._pose_set_arrays(slots, pose_set)
-            uncovered[pose_set.name] = self._aggregate_uncovered(covered, pose_set)
+            uncovered[pose_set.name] = float(self._aggregate_uncovered(covered, pose_set))
             critical[pose_set.name] = {name: float(r.min()) for name, r in ratios.items()}
         return uncovered, critical
 
@@ -333,34 +333,73 @@ class LayoutEvaluator:
         """:meth:`moved_figures` for each camera of ``trials`` in turn at ``index``,
         counted in one pass per pose set and region for all of them (the trials
         must be in the library)."""
+        uncovered, critical = self.figures_of(
+            self.moved_pose_figures(counts, cameras, index, trials, names), names)
+        sets = [pose_set.name for pose_set in self.pose_sets(names)]
+        regions = [name for name, _, _, _ in self._regions]
+        return [({name: float(u) for name, u in zip(sets, row_u)},
+                 {name: {region: float(c) for region, c in zip(regions, row_c)}
+                  for name, row_c in zip(sets, rows_c)})
+                for row_u, rows_c in zip(uncovered, critical)]
+
+    def moved_pose_figures(self, counts: LayoutCounts, cameras: Sequence[CameraPose],
+                           index: int, trials: Sequence[CameraPose] | None,
+                           names: Collection[str] | None = None) -> np.ndarray:
+        """(L, D) float64: per trial of :meth:`moved_figures_many`, its figures pose by
+        pose before aggregation (:meth:`figures_of` aggregates them): per pose set
+        (pose_sets order), its K poses' covered volumes [m3], then per region its K
+        poses' covered ratios. ``trials`` None: the (1, D) figures of the counted
+        layout ``cameras`` without camera ``index`` (``index`` M: the layout
+        itself). Where two moves change cameras whose frusta share no voxel, the
+        figures of both change by the sum of each one's changes (a voxel's count
+        depends on the cameras that see it only)."""
+        trials = [] if trials is None else list(trials)
         slots = self.library.slots([*trials, *cameras[index:index + 1]])  # kept together
-        news, old = slots[:len(trials)], int(slots[len(trials)]) if index < len(cameras) else -1
-        out: list[tuple[dict[str, float], dict[str, dict[str, float]]]] = [
-            ({}, {}) for _ in trials]
+        news = slots[:len(trials)] if trials else np.array([-1])
+        old = int(slots[len(trials)]) if index < len(cameras) else -1
+        columns = []
         for pose_set in self.pose_sets(names):
             indices = pose_set.indices
-            covered = counts.moved_volumes_many(self.library, old, news, self.weights, indices)
-            for (uncovered, critical), row in zip(out, covered):
-                uncovered[pose_set.name] = self._aggregate_uncovered(row, pose_set)
-                critical[pose_set.name] = {}
+            columns.append(counts.moved_volumes_many(self.library, old, news, self.weights,
+                                                     indices))
             for (name, region_indices, _, min_cameras), words, weights in zip(
                     self._regions, self._region_words, self._region_weights(pose_set)):
                 region = (region_indices, weights, indices, min_cameras)
                 reaching = counts.reaching(self.library, old, news, words)
-                ratios = np.full(len(trials), counts.unmoved_ratio(
-                    (pose_set.name, name), self.library, *region) if not reaching.all() else 0.0)
+                ratios = np.empty((len(news), len(indices)))
+                if not reaching.all():
+                    ratios[~reaching] = counts.unmoved_ratios((pose_set.name, name),
+                                                              self.library, *region)
                 if reaching.any():
-                    ratios[reaching] = counts.moved_ratios_many(
-                        self.library, old, news[reaching], *region).min(axis=1)
-                for (_, critical), ratio in zip(out, ratios):
-                    critical[pose_set.name][name] = float(ratio)
-        return out
+                    ratios[reaching] = counts.moved_ratios_many(self.library, old,
+                                                                news[reaching], *region)
+                columns.append(ratios)
+        return np.concatenate(columns, axis=1)
 
-    def _aggregate_uncovered(self, covered: np.ndarray, pose_set: PoseSet) -> float:
-        """The uncovered percent of a pose set from its poses' (K,) covered m3,
-        aggregated as the set says."""
+    def figures_of(self, pose_figures: np.ndarray, names: Collection[str] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """(uncovered (L, S), critical (L, S, R)) float64 from :meth:`moved_pose_figures`'
+        (L, D): per pose set (pose_sets order) the uncovered percent aggregated as
+        the set says, and per region (the scenario's order) its lowest ratio."""
+        sets, regions = self.pose_sets(names), len(self._regions)
+        uncovered = np.empty((len(pose_figures), len(sets)))
+        critical = np.empty((len(pose_figures), len(sets), regions))
+        column = 0
+        for s, pose_set in enumerate(sets):
+            k = len(pose_set.poses)
+            uncovered[:, s] = self._aggregate_uncovered(pose_figures[:, column:column + k],
+                                                        pose_set)
+            for r in range(regions):
+                start = column + (1 + r) * k
+                critical[:, s, r] = pose_figures[:, start:start + k].min(axis=1)
+            column += (1 + regions) * k
+        return uncovered, critical
+
+    def _aggregate_uncovered(self, covered: np.ndarray, pose_set: PoseSet) -> np.ndarray:
+        """The uncovered percent of a pose set from its poses' (..., K) covered m3,
+        aggregated as the set says: (...) float64."""
         pct = 100.0 * (self.grid.volume - covered) / self.grid.volume
-        return float(pct.max() if pose_set.aggregate == "worst" else pct.mean())
+        return pct.max(axis=-1) if pose_set.aggregate == "worst" else pct.mean(axis=-1)
 
     def drop_one_figures(self, layout: Layout, names: Collection[str] | None = None
                          ) -> dict[str, dict[str, float]]:
@@ -372,9 +411,9 @@ class LayoutEvaluator:
         for c, camera in enumerate(layout.cameras):
             others = np.delete(slots, c)
             figures[camera.name] = {
-                pose_set.name: self._aggregate_uncovered(
+                pose_set.name: float(self._aggregate_uncovered(
                     layout_volumes(self.library, others, self.weights, pose_set.indices)[0],
-                    pose_set)
+                    pose_set))
                 for pose_set in self.pose_sets(names)}
         return figures
 

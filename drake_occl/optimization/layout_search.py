@@ -44,10 +44,19 @@ def chebyshev_score(F: np.ndarray, G: np.ndarray, weights: np.ndarray | None = N
     objective (uncovered percent), plus the penalized constraint violation. Only the
     first ``num_coverage`` objectives count (all by default): a ``cost`` after them
     is left to NSGA-II's front."""
-    F = np.asarray(F, dtype=float)[:num_coverage]
-    weights = np.ones_like(F) if weights is None else np.asarray(weights, dtype=float)[:len(F)]
-    return float(np.max(weights * F) + 1e-3 * F.sum()
-                 + VIOLATION_PENALTY * np.clip(G, 0.0, None).sum())
+    return float(chebyshev_scores(np.asarray(F, dtype=float)[None],
+                                  np.asarray(G, dtype=float)[None], weights, num_coverage)[0])
+
+
+def chebyshev_scores(F: np.ndarray, G: np.ndarray, weights: np.ndarray | None = None,
+                     num_coverage: int | None = None) -> np.ndarray:
+    """(L,) float64: :func:`chebyshev_score` of each row of F (L, n_obj) and G (L,
+    n_ieq_constr)."""
+    F = np.asarray(F, dtype=float)[:, :num_coverage]
+    weights = (np.ones(F.shape[1]) if weights is None
+               else np.asarray(weights, dtype=float)[:F.shape[1]])
+    return (np.max(weights * F, axis=1) + 1e-3 * F.sum(axis=1)
+            + VIOLATION_PENALTY * np.clip(G, 0.0, None).sum(axis=1))
 
 
 def candidate_cameras(problem: CameraPlacementProblem, count: int, seed: int) -> np.ndarray:
@@ -92,17 +101,32 @@ def _score_of(problem, x, weights=None):
 class MoveScorer:
     """Scores of layouts next to a base layout ``x`` (width * M,): with one camera moved,
     or one camera added at the end, counted on the words that camera's old and new
-    frusta reach (LayoutEvaluator.moved_figures, from the base's coverage counts);
-    any other layout, and every layout of the drop_one objective, by a full count.
-    The scores are exactly :func:`_score_of`'s."""
+    frusta reach (LayoutEvaluator.moved_pose_figures, from the base's coverage
+    counts); any other layout, and every layout of the drop_one objective, by a full
+    count. The scores are exactly :func:`_score_of`'s.
+
+    It also screens trials without counting them (:meth:`screen`): a trial camera
+    whose frustum shares no voxel with the camera it replaces changes the base's
+    figures by what it adds to the base plus what the replaced camera's removal
+    takes, each counted once per base and kept (a scorer made with ``previous``
+    keeps the additions of the cameras whose frusta meet no camera that differs
+    between the two bases). In a line of cells most trials are such; the searches
+    count exactly the few a screened score leaves in doubt (:func:`_argmin`,
+    :func:`_first_below`), so they choose as with exact scores.
+    """
 
     def __init__(self, problem: CameraPlacementProblem, x: np.ndarray,
-                 weights: np.ndarray | None = None) -> None:
+                 weights: np.ndarray | None = None, previous: "MoveScorer | None" = None
+                 ) -> None:
         self.problem, self.weights = problem, weights
         self.cameras = problem.layout(x).cameras
         self.keys = [camera_key(c) for c in self.cameras]
         self.counts = (problem.evaluator.layout_counts(self.cameras)
                        if problem.objective == "uncovered" else None)
+        self._base: np.ndarray | None = None  # (D,) the base's pose figures
+        # camera key -> (camera, (D,) what adding it changes in the base's figures)
+        self._gains: dict = {} if previous is None else previous._kept_gains(self.cameras)
+        self._losses: dict[int, np.ndarray] = {}  # index -> (D,) what removing it changes
 
     def score(self, trial: np.ndarray) -> float:
         """The score of layout ``trial`` (width * M,) or (width * (M + 1),)."""
@@ -117,18 +141,100 @@ class MoveScorer:
         """(L,) float64: the scores of the base layout with camera ``index`` replaced by
         each of ``cameras`` (``index`` M: each added), counted together (the library
         must hold them together); exactly :meth:`score`'s of those layouts."""
-        name = f"cam{index}"  # the name decoding the trial's vector gives it
-        trials = [dataclasses.replace(camera, name=name) for camera in cameras]
-        layouts = [Layout([*self.cameras[:index], trial, *self.cameras[index + 1:]])
-                   for trial in trials]
+        trials = self._renamed(index, cameras)
         problem, count = self.problem, len(self.problem.objective_names)
         if self.counts is None:
             return np.array([chebyshev_score(*problem.objectives_of(layout), self.weights, count)
-                             for layout in layouts])
-        figures = problem.evaluator.moved_figures_many(self.counts, self.cameras, index, trials,
-                                                       problem.objective_names)
-        return np.array([chebyshev_score(*problem.objectives_from(layout, *f), self.weights, count)
-                         for layout, f in zip(layouts, figures)])
+                             for layout in self._layouts(index, trials)])
+        return self._scores_of(problem.evaluator.moved_pose_figures(
+            self.counts, self.cameras, index, trials, problem.objective_names))
+
+    def screen(self, index: int, cameras: Sequence[CameraPose]
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """(scores (L,) float64, exact (L,) bool): :meth:`scores` of the trials, counted
+        where ``exact``, else screened: off by at most SCREEN_TOLERANCE. Needs the
+        library to hold the base and the trials; the drop_one objective counts all."""
+        if self.counts is None:
+            return self.scores(index, cameras), np.ones(len(cameras), dtype=bool)
+        library, evaluator = self.problem.evaluator.library, self.problem.evaluator
+        names = self.problem.objective_names
+        cameras = list(cameras)
+        exact = np.zeros(len(cameras), dtype=bool)
+        if index < len(self.cameras):
+            slots = library.slots([self.cameras[index], *cameras])
+            exact = library.frusta_meet(int(slots[0]), slots[1:])
+        figures = np.empty((len(cameras), len(self.base)))
+        if exact.any():  # counted with the camera they replace
+            counted = [cameras[k] for k in np.flatnonzero(exact)]
+            figures[exact] = evaluator.moved_pose_figures(
+                self.counts, self.cameras, index, self._renamed(index, counted), names)
+        adding = index == len(self.cameras)
+        missing = [k for k in np.flatnonzero(~exact) if camera_key(cameras[k]) not in self._gains]
+        if missing:  # what each adds to the base, once per base
+            added = evaluator.moved_pose_figures(
+                self.counts, self.cameras, len(self.cameras),
+                self._renamed(len(self.cameras), [cameras[k] for k in missing]), names)
+            for k, row in zip(missing, added):
+                self._gains[camera_key(cameras[k])] = (cameras[k], row - self.base)
+            if adding:  # these are the trials themselves
+                figures[missing] = added
+                exact[missing] = True
+        for k in np.flatnonzero(~exact):
+            figures[k] = self.base + self._gains[camera_key(cameras[k])][1]
+            if not adding:
+                figures[k] += self._loss(index)
+        return self._scores_of(figures), exact
+
+    @property
+    def base(self) -> np.ndarray:
+        """(D,) float64: the base layout's figures pose by pose (moved_pose_figures)."""
+        if self._base is None:
+            self._base = self.problem.evaluator.moved_pose_figures(
+                self.counts, self.cameras, len(self.cameras), None,
+                self.problem.objective_names)[0]
+        return self._base
+
+    def _loss(self, index: int) -> np.ndarray:
+        """(D,): what removing camera ``index`` changes in the base's figures."""
+        if index not in self._losses:
+            self._losses[index] = self.problem.evaluator.moved_pose_figures(
+                self.counts, self.cameras, index, None, self.problem.objective_names
+            )[0] - self.base
+        return self._losses[index]
+
+    def _kept_gains(self, cameras: Sequence[CameraPose]) -> dict:
+        """This scorer's additions that hold for a base of ``cameras`` too: those
+        whose frusta meet none of the cameras in one base and not the other."""
+        library = self.problem.evaluator.library
+        changed = [c for c in [*cameras, *self.cameras]
+                   if ([camera_key(o) for o in cameras].count(camera_key(c))
+                       != self.keys.count(camera_key(c)))]
+        kept = {key: entry for key, entry in self._gains.items() if entry[0] in library}
+        if not kept or not all(c in library for c in changed):
+            return {} if changed else kept
+        entries = list(kept.items())
+        slots = library.slots([*changed, *[camera for _, (camera, _) in entries]])
+        meets = np.zeros(len(entries), dtype=bool)
+        for k in range(len(changed)):
+            meets |= library.frusta_meet(int(slots[k]), slots[len(changed):])
+        return {key: entry for (key, entry), meet in zip(entries, meets) if not meet}
+
+    def _scores_of(self, figures: np.ndarray) -> np.ndarray:
+        """(L,) float64: the scores of layouts from their (L, D) pose figures."""
+        problem = self.problem
+        names = problem.objective_names
+        uncovered, critical = problem.evaluator.figures_of(figures, names)
+        sets = [pose_set.name for pose_set in problem.evaluator.pose_sets(names)]
+        F, G = problem.coverage_objectives(uncovered, critical, sets)
+        return chebyshev_scores(F, G, self.weights, len(names))
+
+    def _renamed(self, index: int, cameras: Sequence[CameraPose]) -> list[CameraPose]:
+        name = f"cam{index}"  # the name decoding the trial's vector gives it
+        return [dataclasses.replace(camera, name=name) for camera in cameras]
+
+    def _layouts(self, index: int, trials: Sequence[CameraPose]) -> list[Layout]:
+        return [Layout([*self.cameras[:index], trial, *self.cameras[index + 1:]])
+                for trial in trials]
 
     def _moved(self, cameras) -> int | None:
         """The index of the one camera ``cameras`` moved or added, else None."""
@@ -149,10 +255,11 @@ def greedy_swap(problem: CameraPlacementProblem, candidates: np.ndarray, num_cam
     candidates) are rendered again. Returns the decision vector (width * num_cameras,)."""
     chosen: list[np.ndarray] = []
     cameras = problem.layout(candidates.ravel()).cameras
+    scorer = None
     for _ in range(num_cameras):
-        scorer = MoveScorer(problem, np.concatenate([np.empty(0), *chosen]), weights)
-        chosen.append(candidates[int(np.argmin(_scores_in_batches(
-            problem.evaluator.library, cameras, scorer, len(chosen))))])
+        scorer = MoveScorer(problem, np.concatenate([np.empty(0), *chosen]), weights, scorer)
+        chosen.append(candidates[_argmin(problem.evaluator.library, cameras, scorer,
+                                         len(chosen))])
     return swap_search(problem, np.concatenate(chosen), candidates, weights, max_passes)
 
 
@@ -162,24 +269,26 @@ def swap_search(problem: CameraPlacementProblem, x: np.ndarray, candidates: np.n
     while that lowers the score, for at most ``max_passes`` passes over the cameras:
     camera i takes the first candidate, in order, that improves the layout, then the
     search goes on from the next candidate. The trials of one base are scored
-    together (MoveScorer.scores). Returns the decision vector."""
+    together (MoveScorer.screen). Returns the decision vector."""
     chosen = list(np.asarray(x, dtype=float).reshape(-1, problem.width))
     cameras = problem.layout(candidates.ravel()).cameras
     best = _score_of(problem, np.concatenate(chosen), weights)
+    scorer = MoveScorer(problem, np.concatenate(chosen), weights)
     for _ in range(max_passes):
         improved = False
         for i in range(len(chosen)):
-            scorer, start = MoveScorer(problem, np.concatenate(chosen), weights), 0
+            start = 0
             while start < len(candidates):  # a block of trials at a time
-                scores = _scores_in_batches(problem.evaluator.library,
-                                            cameras[start:start + SWAP_BLOCK], scorer, i)
-                better = np.flatnonzero(scores < best - 1e-12)
-                if not len(better):
+                found = _first_below(problem.evaluator.library,
+                                     cameras[start:start + SWAP_BLOCK], scorer, i,
+                                     best - 1e-12)
+                if found is None:
                     start += SWAP_BLOCK
                     continue
-                k = start + int(better[0])
-                best, chosen[i], improved = float(scores[better[0]]), candidates[k], True
-                scorer, start = MoveScorer(problem, np.concatenate(chosen), weights), k + 1
+                k, best = start + found[0], found[1]
+                chosen[i], improved = candidates[k], True
+                scorer = MoveScorer(problem, np.concatenate(chosen), weights, scorer)
+                start = k + 1
         if not improved:
             break
     return np.concatenate(chosen)
@@ -205,9 +314,52 @@ def relocated(problem: CameraPlacementProblem, x: np.ndarray, camera: int,
     held = [k for k, c in enumerate(far_cameras) if c in library]
     if held:
         far, far_cameras = far[held], [far_cameras[k] for k in held]
-    scores = _scores_in_batches(library, far_cameras, MoveScorer(problem, x), camera)
-    return np.concatenate([*cameras[:camera], far[int(np.argmin(scores))],
-                           *cameras[camera + 1:]])
+    best = _argmin(library, far_cameras, MoveScorer(problem, x), camera)
+    return np.concatenate([*cameras[:camera], far[best], *cameras[camera + 1:]])
+
+
+# How far a screened score (MoveScorer.screen) may lie from the counted one: rounding
+# leaves about 1e-13 in sums of volumes in float64; one voxel changes a score by 1e-4.
+SCREEN_TOLERANCE = 1e-9
+
+
+def _argmin(library: VisibilityLibrary, cameras: Sequence[CameraPose], scorer: MoveScorer,
+            index: int) -> int:
+    """The first of ``cameras`` with the least score at ``index`` (np.argmin of
+    MoveScorer.scores): screened, then counted where a screened score lies within
+    twice the tolerance of the least one; counted in batches (_scores_in_batches)
+    where the library does not hold them all."""
+    if not _all_held(library, cameras, scorer, index):
+        return int(np.argmin(_scores_in_batches(library, cameras, scorer, index)))
+    scores, exact = scorer.screen(index, cameras)
+    doubt = np.flatnonzero(~exact & (scores <= scores.min() + 2 * SCREEN_TOLERANCE))
+    if len(doubt):
+        scores[doubt] = scorer.scores(index, [cameras[k] for k in doubt])
+    return int(np.argmin(scores))
+
+
+def _first_below(library: VisibilityLibrary, cameras: Sequence[CameraPose],
+                 scorer: MoveScorer, index: int, threshold: float
+                 ) -> tuple[int, float] | None:
+    """(k, score): the first of ``cameras`` whose score at ``index`` is below
+    ``threshold``, as MoveScorer.scores would find it, or None: screened, then
+    counted one by one where a screened score may lie below the threshold."""
+    if not _all_held(library, cameras, scorer, index):
+        scores, exact = _scores_in_batches(library, cameras, scorer, index), None
+    else:
+        scores, exact = scorer.screen(index, cameras)
+    for k in np.flatnonzero(scores < threshold + SCREEN_TOLERANCE):
+        score = (float(scores[k]) if exact is None or exact[k]
+                 else float(scorer.scores(index, [cameras[k]])[0]))
+        if score < threshold:
+            return int(k), score
+    return None
+
+
+def _all_held(library: VisibilityLibrary, cameras: Sequence[CameraPose], scorer: MoveScorer,
+              index: int) -> bool:
+    """Whether the library holds the trial cameras and the camera they replace."""
+    return all(camera in library for camera in [*cameras, *scorer.cameras[index:index + 1]])
 
 
 def _scores_in_batches(library: VisibilityLibrary, cameras: Sequence[CameraPose],
@@ -220,6 +372,7 @@ def _scores_in_batches(library: VisibilityLibrary, cameras: Sequence[CameraPose]
     scores = np.empty(len(cameras))
     todo = list(range(len(cameras)))
     while todo:
+        library.ensure(scorer.cameras[index:index + 1])  # the camera they replace
         held = [k for k in todo if cameras[k] in library]
         if held:
             scores[held] = scorer.scores(index, [cameras[k] for k in held])

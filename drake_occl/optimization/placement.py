@@ -24,6 +24,7 @@ a union of cached camera visibilities (:mod:`drake_occl.evaluation.layout_evalua
 
 import typing
 import warnings
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -147,11 +148,24 @@ class CameraPlacementProblem(Problem):
         """(F, G) of a layout from its figures (LayoutEvaluator.layout_figures' pair,
         its uncovered percents those of the problem's objective), with its cost last
         where the scenario lets cameras choose a sensor."""
-        F = np.array([uncovered[name] for name in self.objective_names]
-                     + [layout_cost(self.evaluator.scenario, layout)] * self.has_cost)
-        G = np.array([self.region_minimum[region] - critical[name][region] - COVERAGE_SLACK
-                      for name in self.objective_names for region in self.region_names])
-        return F, G
+        names = self.objective_names
+        F, G = self.coverage_objectives(
+            np.array([[uncovered[name] for name in names]]),
+            np.array([[[critical[name][region] for region in self.region_names]
+                       for name in names]]).reshape(1, len(names), -1), names)
+        return (np.concatenate([F[0], [layout_cost(self.evaluator.scenario, layout)]
+                                * self.has_cost]), G[0])
+
+    def coverage_objectives(self, uncovered: np.ndarray, critical: np.ndarray,
+                            sets: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """(F (L, scenarios), G (L, n_ieq_constr)) float64 of L layouts, without the
+        cost, from their (L, S) uncovered percents and (L, S, R) regions' covered
+        ratios on the pose sets ``sets`` (S names, the regions in the scenario's
+        order), as :meth:`objectives_from` arranges them."""
+        order = [list(sets).index(name) for name in self.objective_names]
+        minimum = np.array([self.region_minimum[region] for region in self.region_names])
+        G = minimum - critical[:, order, :] - COVERAGE_SLACK
+        return uncovered[:, order], G.reshape(len(uncovered), -1)
 
     def _evaluate(self, X, out, *args, **kwargs):
         layouts = [self.layout(x) for x in X]

@@ -102,7 +102,7 @@ def test_moved_figures_of_the_default_cell_equal_its_layout_figures():
 def test_a_move_between_blocks_far_apart_counts_only_their_words():
     """Two narrow blocks at the grid's ends, a region in the gap between them and one
     under the new block: the region in the gap keeps its ratio (reaches is False, and
-    unmoved_ratio gives moved_ratios' figure), the other one changes."""
+    unmoved_ratios gives moved_ratios' figures), the other one changes."""
     grid = VoxelGrid([0, 0, 0], [1.03, 0.5, 0.47], 0.02)
     words = word_count(grid.count)
     weights = VoxelWeights(grid)
@@ -134,5 +134,5 @@ def test_a_move_between_blocks_far_apart_counts_only_their_words():
             assert not np.array_equal(moved, before)
         else:
             assert np.array_equal(moved, before)
-            assert counts.unmoved_ratio("gap", library, region, region_weights,
-                                        poses) == moved.min()
+            assert np.array_equal(counts.unmoved_ratios("gap", library, region,
+                                                        region_weights, poses), moved)

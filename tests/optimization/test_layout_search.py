@@ -4,9 +4,11 @@ import numpy as np
 import pytest
 
 from drake_occl.config.scenario import load_scenario
+from drake_occl.evaluation.camera_visibility import camera_key
 from drake_occl.evaluation.layout_evaluator import LayoutEvaluator
 from drake_occl.optimization.camera_encoding import camera_distances, layout_from_vector
 from drake_occl.optimization.layout_search import (
+    SCREEN_TOLERANCE,
     MoveScorer,
     candidate_cameras,
     chebyshev_score,
@@ -16,12 +18,24 @@ from drake_occl.optimization.layout_search import (
     swap_search,
 )
 from drake_occl.optimization.placement import CameraPlacementProblem
+from tests.cells import load_tool
 
 
 @pytest.fixture
 def problem(write_cell, optimization_cell_yaml):
     evaluator = LayoutEvaluator(load_scenario(filename=write_cell(optimization_cell_yaml())))
     return CameraPlacementProblem(evaluator, 2)
+
+
+@pytest.fixture(scope="module")
+def line_problem(tmp_path_factory):
+    """Four cameras over a line of two default cells, and 16 rendered candidates: four
+    looking straight down near the line's ends (their frusta share no voxel with the
+    other end's), then 12 on the rim."""
+    scenario, _ = load_tool("make_line").write_line(2, tmp_path_factory.mktemp("line"))
+    problem = CameraPlacementProblem(LayoutEvaluator(load_scenario(filename=scenario)), 4)
+    down = [[0.5, 1.6, 90, 0], [7.5, 1.6, 90, 0], [1.0, 1.2, 90, 0], [7.0, 2.0, 90, 0]]
+    return problem, rendered(problem, np.concatenate([down, candidate_cameras(problem, 12, 2)]))
 
 
 def score(problem, x):
@@ -167,3 +181,34 @@ def test_seeding_from_more_candidates_than_the_library_holds_picks_the_same(prob
     assert cameras[-1] in small.library and cameras[0] not in small.library
     assert np.array_equal(greedy_swap(tight, candidates, 2), expected)
     assert small.library.nbytes <= small.library.max_bytes
+
+
+def test_screened_scores_lie_within_the_tolerance_and_count_where_frusta_meet(line_problem):
+    problem, candidates = line_problem
+    cameras = layout_from_vector(problem.placement, candidates.ravel()).cameras
+    base = [0, 1, 6, 11]  # both ends looking down, two on the rim
+    scorer = MoveScorer(problem, np.concatenate(candidates[base]), np.array([1.0, 0.5, 0.5]))
+    for index in (0, 1, 2, 4):  # an end moved, the other end moved, a rim one, one added
+        screened, exact = scorer.screen(index, cameras)
+        counted = scorer.scores(index, cameras)
+        assert np.array_equal(screened[exact], counted[exact])
+        assert np.abs(screened - counted).max() <= SCREEN_TOLERANCE
+        assert len(set(counted.tolist())) > 8  # the trials differ: the test could fail
+        if index < 2:  # counted where the frusta share a voxel: the camera's own, its end's
+            assert exact[base[index]] and exact[2 + index] and not exact[3 - index]
+    # A base one swap away at the first end keeps what the other end's cameras add.
+    after = MoveScorer(problem, np.concatenate(candidates[[2, 1, 6, 11]]),
+                       np.array([1.0, 0.5, 0.5]), scorer)
+    assert camera_key(cameras[3]) in after._gains and camera_key(cameras[2]) not in after._gains
+    screened, exact = after.screen(1, cameras)
+    assert np.abs(screened - after.scores(1, cameras)).max() <= SCREEN_TOLERANCE
+    assert not exact.all()
+
+
+def test_seeding_on_a_line_picks_as_with_every_trial_counted(line_problem, monkeypatch):
+    problem, candidates = line_problem
+    expected = greedy_swap(problem, candidates, 4, np.array([0.5, 1.0, 0.5]))
+    monkeypatch.setattr(MoveScorer, "screen", lambda self, index, cameras: (
+        self.scores(index, cameras), np.ones(len(cameras), dtype=bool)))
+    assert np.array_equal(greedy_swap(problem, candidates, 4, np.array([0.5, 1.0, 0.5])),
+                          expected)
