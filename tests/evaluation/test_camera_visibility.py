@@ -331,3 +331,22 @@ def test_a_render_chunk_holds_at_most_chunk_bytes_of_sets(words, poses):
     # As many as fit (one at least, however large), up to RENDER_CHUNK.
     assert n == 1 or n * camera <= CHUNK_BYTES
     assert n == RENDER_CHUNK or (n + 1) * camera > CHUNK_BYTES
+
+
+def test_frusta_meet_where_their_in_frustum_sets_share_a_voxel():
+    words = 8
+    # (first, in-frustum words) of a; of b, over a's range without a common bit; of c,
+    # sharing one bit with a; of d, past a's range; of e, empty.
+    full = 2**64 - 1
+    blocks = [(1, [0b0011, 0, 0b1]), (2, [0b1100, 0b10]), (3, [0b1]), (5, [full, full]),
+              (0, [])]
+    visibilities = [CameraVisibility(words, first, np.array(f, dtype=np.uint64),
+                                     np.zeros((1, len(f)), dtype=np.uint64))
+                    for first, f in blocks]
+    library = VisibilityLibrary(lambda batch: [visibilities[int(c.pitch_deg)] for c in batch])
+    placement = type("P", (), {"height": 2.0, "roll_deg": 0.0})
+    slots = library.slots(layout_from_vector(placement, np.repeat(np.arange(5), 4)).cameras)
+    assert library.frusta_meet(int(slots[0]), slots).tolist() == [True, False, True, False,
+                                                                   False]
+    assert library.frusta_meet(int(slots[3]), slots).tolist() == [False, False, False, True,
+                                                                   False]
