@@ -99,24 +99,12 @@ def into_bounds(x: np.ndarray, xl: np.ndarray, xu: np.ndarray, width: int = 4,
 
 def rim_camera(lo: np.ndarray, hi: np.ndarray, random_state: np.random.Generator) -> np.ndarray:
     """One plane camera's ``[x, y, pitch, yaw]``: on the rim of the placement area
-    within bounds ``lo``, ``hi`` (4,), facing inward (:func:`inward_point`) with noise."""
+    within bounds ``lo``, ``hi`` (4,), facing the area's centre with noise."""
     x, y = _rim_point(lo[:2], hi[:2], random_state)
-    target = inward_point(lo[:2], hi[:2], np.array([x, y]))
-    aim = np.degrees(np.arctan2(target[1] - y, target[0] - x))
+    centre = 0.5 * (lo[:2] + hi[:2])
+    aim = np.degrees(np.arctan2(centre[1] - y, centre[0] - x))
     yaw = wrap_into(aim + random_state.uniform(-30, 30), lo[3], hi[3])
     return np.array([x, y, _inward_pitch(lo[2], hi[2], random_state), yaw])
-
-
-def inward_point(lo: np.ndarray, hi: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """(2,): where a camera at ``point`` (2,) on the rim of the area [lo, hi] (2,) looks:
-    the nearest point of the area's spine, its long axis less the short side at either
-    end. An area less than twice as long as wide (a cell) has its centre as spine; in
-    a line of cells a camera on the long side looks across the line at the cell in
-    front of it, not 10 m along it at the line's middle, beyond a depth camera's
-    range."""
-    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    reach = np.maximum(0.0, half - 2 * half.min())  # the spine's half-length per axis
-    return np.clip(point, centre - reach, centre + reach)
 
 
 def _inward_pitch(lo, hi, random_state):
@@ -217,8 +205,7 @@ class MountEncoding(PlaneEncoding):
                                          max=[placement.x[1], placement.y[1]]),
             height=placement.height)]
         self.sensors = list(sensors)
-        self.area = np.array(workspace.min[:2], dtype=float), np.array(workspace.max[:2],
-                                                                         dtype=float)
+        self.centre = 0.5 * (np.array(workspace.min[:2]) + np.array(workspace.max[:2]))
         self.domains = [mount_domain(m) for m in self.mounts]
         self.lo = np.array([0.0, 0.0, 0.0, placement.pitch_deg[0], placement.yaw_deg[0], 0.0])
         self.hi = np.array([1.0, 1.0, 1.0, placement.pitch_deg[1], placement.yaw_deg[1], 1.0])
@@ -295,13 +282,11 @@ class MountEncoding(PlaneEncoding):
 
     def sample(self, random_state: np.random.Generator) -> np.ndarray:
         """A starting camera row: a mount, a place on it and a sensor uniform, facing
-        inward (inward_point of the work space's floor plan: in a cell its centre)
-        with +-30 degrees of noise, pitch in 25-60 degrees."""
+        the work space's centre with +-30 degrees of noise, pitch in 25-60 degrees."""
         row = random_state.uniform(self.lo, self.hi)
         m, ab = self._mount_ab(row)
         point = mount_point(self.mounts[m], ab)
-        target = inward_point(self.area[0], self.area[1], point[:2])
-        aim = np.degrees(np.arctan2(target[1] - point[1], target[0] - point[0]))
+        aim = np.degrees(np.arctan2(self.centre[1] - point[1], self.centre[0] - point[0]))
         row[4] = wrap_into(aim + random_state.uniform(-30, 30), self.lo[4], self.hi[4])
         row[3] = _inward_pitch(self.lo[3], self.hi[3], random_state)
         return row

@@ -230,8 +230,7 @@ class RimSampling(Sampling):
     Our addition to the paper (which samples uniformly): mounting points at the
     cell's edge looking in are where coverage is usually found, so the search
     starts there and the first generations are not spent on cameras that look
-    out of the cell or straight at a wall. Yaw is aimed inward (at the area's
-    centre; in a line of cells, across it: camera_encoding.inward_point)
+    out of the cell or straight at a wall. Yaw is aimed at the area's centre
     with +-30 degrees of noise, pitch is uniform in 25-60 degrees (where the
     bounds allow); everything stays inside the bounds.
     """

@@ -14,8 +14,6 @@ from drake_occl.optimization.camera_encoding import (
     MountEncoding,
     PlaneEncoding,
     camera_encoding,
-    inward_point,
-    rim_camera,
 )
 from drake_occl.optimization.layout_optimization import run_minimum_cameras, run_optimization
 from drake_occl.visualization.reports import bill_of_materials
@@ -162,25 +160,3 @@ def test_the_minimum_search_returns_the_cheapest_layout_that_reaches(mounted_cel
     # Counts stop once one more camera of the cheapest sensor costs as much.
     cheapest = min(priced(scenario, s) for s in SENSORS)
     assert len(result.counts) == 3 or (len(result.counts) + 1) * cheapest >= cost
-
-
-def test_rim_cameras_face_a_cells_centre_and_look_across_a_line():
-    rng = np.random.default_rng(4)
-    cell_lo, cell_hi = np.array([0.0, 0.0, 0, -180]), np.array([4.0, 3.35, 90, 180])
-    for _ in range(200):  # a cell (less than twice as long as wide): its centre, as ever
-        x, y, _, yaw = rim_camera(cell_lo, cell_hi, rng)
-        assert np.array_equal(inward_point(cell_lo[:2], cell_hi[:2], np.array([x, y])),
-                              [2.0, 1.675])
-        aim = np.degrees(np.arctan2(1.675 - y, 2.0 - x))
-        assert abs((yaw - aim + 180) % 360 - 180) <= 30 + 1e-9
-    line_lo, line_hi = np.array([0.0, 0.0]), np.array([24.0, 3.35])
-    # On the long sides: straight across, to the spine [3.35, 20.65] x {1.675}; at the
-    # ends, along the line to the spine's end.
-    for point, expected in (([12.0, 0.0], [12.0, 1.675]), ([1.0, 3.35], [3.35, 1.675]),
-                            ([24.0, 2.0], [20.65, 1.675])):
-        np.testing.assert_allclose(inward_point(line_lo, line_hi, np.array(point)), expected,
-                                   atol=1e-12)
-    lo, hi = np.array([0.0, 0.0, 0, -180]), np.array([24.0, 3.35, 90, 180])
-    cameras = np.array([rim_camera(lo, hi, rng) for _ in range(400)])
-    sides = (cameras[:, 1] == 0.0) & (cameras[:, 0] > 3.35) & (cameras[:, 0] < 20.65)
-    assert sides.sum() > 100 and np.all(np.abs(cameras[sides, 3] - 90.0) <= 30 + 1e-9)
