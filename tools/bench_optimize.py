@@ -6,7 +6,9 @@ scenarios:
   way the first version did: a Diagram with four RgbdSensors, every camera
   rendered in every pose, Algorithm 1 over all four at once, statistics per pose;
 - ``camera_visibility_ms``: one camera not seen before, rendered on the 21 poses
-  and packed into its bit sets (what a new camera costs now);
+  and packed into its bit sets (what a new camera costs now); ``camera_every_body_ms``
+  the same with every body in view drawn in every pose (the reference for drawing
+  the still ones once);
 - ``layout_eval_ms``: a 4-camera layout whose cameras are in the library (a
   union of bit sets and weighted counts);
 and their ratios; the labels of both paths are compared in the same run. Then it
@@ -61,6 +63,18 @@ def cold_candidate(evaluator, cell, context, layout):
     return labels
 
 
+def every_body_drawn(evaluator, camera):
+    """Renders ``camera`` as a new camera but draws every body in view in every pose,
+    the still ones too (VisibilityRenderer._static_images declined): the reference
+    for drawing them once per camera."""
+    renderer = evaluator.renderer
+    renderer._static_images = lambda *args: None
+    try:
+        return renderer.compute(camera)
+    finally:
+        del renderer._static_images
+
+
 def optimize_run(figures):
     """Times the paper's budget with 2 workers; adds the selected layout's figures."""
     with tempfile.TemporaryDirectory() as folder:
@@ -100,20 +114,25 @@ def main(argv=None):
         sys.exit("the per-camera labels differ from the plain pipeline's")
 
     rng = np.random.default_rng(0)
-    new_cameras = iter(layout_from_vector(
-        scenario.placement, rng.uniform(np.tile([0, 0, 20, -180], 50),
-                                        np.tile([4, 3.35, 60, 180], 50))).cameras)
+    cameras = layout_from_vector(scenario.placement, rng.uniform(
+        np.tile([0, 0, 20, -180], 50), np.tile([4, 3.35, 60, 180], 50))).cameras
+    # The reference renders the same cameras, in the same order (some see little).
+    new_cameras, same_cameras = iter(cameras), iter(cameras)
     figures = {
         "poses": len(evaluator.pose_list), "voxels": evaluator.grid.count,
         "cold_candidate_ms": 1e3 * median_seconds(
             lambda: cold_candidate(evaluator, cell, context, layout), args.repeats),
         "camera_visibility_ms": 1e3 * median_seconds(
             lambda: evaluator.library.slots([next(new_cameras)]), args.repeats),
+        "camera_every_body_ms": 1e3 * median_seconds(
+            lambda: every_body_drawn(evaluator, next(same_cameras)), args.repeats),
         "layout_eval_ms": 1e3 * median_seconds(lambda: evaluator.layout_figures(layout),
                                                20 * args.repeats),
         "camera_bytes": round(evaluator.library.camera_bytes),
         "dense_camera_bytes": evaluator.library.dense_camera_bytes,
     }
+    figures["every_body_over_new_camera"] = (figures["camera_every_body_ms"]
+                                             / figures["camera_visibility_ms"])
     figures["library_limit_cameras"] = int(DEFAULT_LIBRARY_MB * 2**20 / figures["camera_bytes"])
     figures["cold_over_layout_eval"] = figures["cold_candidate_ms"] / figures["layout_eval_ms"]
     figures["cold_over_four_new_cameras"] = (figures["cold_candidate_ms"]
@@ -127,6 +146,9 @@ def main(argv=None):
          f"{figures['cold_candidate_ms']:.0f} ms", "(reference)"],
         [f"one new camera on all {figures['poses']} poses ({figures['poses']} renders at "
          "640x480, pooled, packed)", f"{figures['camera_visibility_ms']:.0f} ms", "<= 300 ms"],
+        ["the same with every body in view drawn in every pose (the still ones not drawn "
+         "once)", f"{figures['camera_every_body_ms']:.0f} ms: "
+         f"{figures['every_body_over_new_camera']:.2f}x the new camera", "(reference)"],
         ["a 4-camera layout from cached cameras", f"{figures['layout_eval_ms']:.2f} ms: "
          f"**{figures['cold_over_layout_eval']:,.0f}x** faster than cold", "<= 2 ms"],
     ]), f"; {figures['voxels']:,} voxels, medians of {args.repeats} runs")
@@ -151,6 +173,8 @@ def main(argv=None):
     print(f"cold candidate (plain pipeline):  {figures['cold_candidate_ms']:8.1f} ms")
     print(f"one new camera on every pose:     {figures['camera_visibility_ms']:8.1f} ms "
           "(target <= 300 ms)")
+    print(f"the same, every body per pose:    {figures['camera_every_body_ms']:8.1f} ms "
+          f"({figures['every_body_over_new_camera']:.2f}x)")
     print(f"a camera's sets in the library:   {figures['camera_bytes'] / 1024:8.0f} KiB over its "
           f"frustum's words ({figures['dense_camera_bytes'] / 1024:.0f} KiB over the whole grid); "
           f"{DEFAULT_LIBRARY_MB:.0f} MB hold {figures['library_limit_cameras']:,} cameras")
