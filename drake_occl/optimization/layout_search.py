@@ -189,18 +189,21 @@ class MoveScorer:
     def base(self) -> np.ndarray:
         """(D,) float64: the base layout's figures pose by pose (moved_pose_figures)."""
         if self._base is None:
-            self._base = self.problem.evaluator.moved_pose_figures(
-                self.counts, self.cameras, len(self.cameras), None,
-                self.problem.objective_names)[0]
+            self._base = self._without(len(self.cameras))
         return self._base
 
     def _loss(self, index: int) -> np.ndarray:
         """(D,): what removing camera ``index`` changes in the base's figures."""
         if index not in self._losses:
-            self._losses[index] = self.problem.evaluator.moved_pose_figures(
-                self.counts, self.cameras, index, None, self.problem.objective_names
-            )[0] - self.base
+            self._losses[index] = self._without(index) - self.base
         return self._losses[index]
+
+    def _without(self, index: int) -> np.ndarray:
+        """(D,): the pose figures of the base without camera ``index`` (M: the base)."""
+        if self.counts is None:
+            raise ValueError("the drop_one objective counts every trial in full")
+        return self.problem.evaluator.moved_pose_figures(
+            self.counts, self.cameras, index, None, self.problem.objective_names)[0]
 
     def _kept_gains(self, cameras: Sequence[CameraPose]) -> dict:
         """This scorer's additions that hold for a base of ``cameras`` too: those
@@ -334,7 +337,7 @@ def _argmin(library: VisibilityLibrary, cameras: Sequence[CameraPose], scorer: M
     scores, exact = scorer.screen(index, cameras)
     doubt = np.flatnonzero(~exact & (scores <= scores.min() + 2 * SCREEN_TOLERANCE))
     if len(doubt):
-        scores[doubt] = scorer.scores(index, [cameras[k] for k in doubt])
+        scores[doubt] = scorer.scores(index, [cameras[int(k)] for k in doubt])
     return int(np.argmin(scores))
 
 
@@ -350,7 +353,7 @@ def _first_below(library: VisibilityLibrary, cameras: Sequence[CameraPose],
         scores, exact = scorer.screen(index, cameras)
     for k in np.flatnonzero(scores < threshold + SCREEN_TOLERANCE):
         score = (float(scores[k]) if exact is None or exact[k]
-                 else float(scorer.scores(index, [cameras[k]])[0]))
+                 else float(scorer.scores(index, [cameras[int(k)]])[0]))
         if score < threshold:
             return int(k), score
     return None
