@@ -20,13 +20,14 @@ trial on the words that camera's old and new frusta reach only, with the scores
 of a full count.
 """
 
+import collections
 import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
 
 from drake_occl.config.layout import CameraPose, Layout
-from drake_occl.evaluation.camera_visibility import VisibilityLibrary, camera_key
+from drake_occl.evaluation.camera_visibility import CameraKey, VisibilityLibrary, camera_key
 from drake_occl.optimization.camera_encoding import camera_distances
 from drake_occl.optimization.placement import CameraPlacementProblem
 
@@ -125,7 +126,8 @@ class MoveScorer:
                        if problem.objective == "uncovered" else None)
         self._base: np.ndarray | None = None  # (D,) the base's pose figures
         # camera key -> (camera, (D,) what adding it changes in the base's figures)
-        self._gains: dict = {} if previous is None else previous._kept_gains(self.cameras)
+        self._gains: dict = ({} if previous is None
+                             else previous._kept_gains(self.cameras, self.keys))
         self._losses: dict[int, np.ndarray] = {}  # index -> (D,) what removing it changes
 
     def score(self, trial: np.ndarray) -> float:
@@ -169,18 +171,19 @@ class MoveScorer:
             figures[exact] = evaluator.moved_pose_figures(
                 self.counts, self.cameras, index, self._renamed(index, counted), names)
         adding = index == len(self.cameras)
-        missing = [k for k in np.flatnonzero(~exact) if camera_key(cameras[k]) not in self._gains]
+        keys = [camera_key(camera) for camera in cameras]
+        missing = [k for k in np.flatnonzero(~exact) if keys[k] not in self._gains]
         if missing:  # what each adds to the base, once per base
             added = evaluator.moved_pose_figures(
                 self.counts, self.cameras, len(self.cameras),
                 self._renamed(len(self.cameras), [cameras[k] for k in missing]), names)
             for k, row in zip(missing, added):
-                self._gains[camera_key(cameras[k])] = (cameras[k], row - self.base)
+                self._gains[keys[k]] = (cameras[k], row - self.base)
             if adding:  # these are the trials themselves
                 figures[missing] = added
                 exact[missing] = True
         for k in np.flatnonzero(~exact):
-            figures[k] = self.base + self._gains[camera_key(cameras[k])][1]
+            figures[k] = self.base + self._gains[keys[k]][1]
             if not adding:
                 figures[k] += self._loss(index)
         return self._scores_of(figures), exact
@@ -205,13 +208,14 @@ class MoveScorer:
         return self.problem.evaluator.moved_pose_figures(
             self.counts, self.cameras, index, None, self.problem.objective_names)[0]
 
-    def _kept_gains(self, cameras: Sequence[CameraPose]) -> dict:
-        """This scorer's additions that hold for a base of ``cameras`` too: those
-        whose frusta meet none of the cameras in one base and not the other."""
+    def _kept_gains(self, cameras: Sequence[CameraPose], keys: Sequence[CameraKey]) -> dict:
+        """This scorer's additions that hold for a base of ``cameras`` (their ``keys``)
+        too: those whose frusta meet none of the cameras in one base and not the
+        other."""
         library = self.problem.evaluator.library
-        changed = [c for c in [*cameras, *self.cameras]
-                   if ([camera_key(o) for o in cameras].count(camera_key(c))
-                       != self.keys.count(camera_key(c)))]
+        new, old = collections.Counter(keys), collections.Counter(self.keys)
+        changed = [c for c, key in [*zip(cameras, keys), *zip(self.cameras, self.keys)]
+                   if new[key] != old[key]]
         kept = {key: entry for key, entry in self._gains.items() if entry[0] in library}
         if not kept or not all(c in library for c in changed):
             return {} if changed else kept
