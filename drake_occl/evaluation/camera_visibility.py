@@ -448,9 +448,17 @@ class VisibilityLibrary:
         the frustum of each camera in ``slots`` (L,) int64 holds too. Where it does
         not, no voxel counts both cameras: a move of one leaves what the other adds
         as it was."""
+        offset, first = int(self.offset[slot]), int(self.first[slot])
+        return self.frusta_meet_words(first, self.arena[offset:offset + int(self.length[slot])],
+                                      slots)
+
+    def frusta_meet_words(self, first: int, words: NDArray[np.uint64],
+                          slots: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """(L,) bool: whether the frustum of each camera in ``slots`` (L,) int64 holds a
+        voxel of the set ``words`` (n,) uint64 over the grid's words
+        [first, first + n)."""
         out = np.empty(len(slots), dtype=bool)
-        _frusta_meet(self.arena, int(self.offset[slot]), int(self.first[slot]),
-                     int(self.length[slot]), *self.blocks(np.asarray(slots, dtype=np.int64)),
+        _frusta_meet(self.arena, first, words, *self.blocks(np.asarray(slots, dtype=np.int64)),
                      out)
         return out
 
@@ -614,15 +622,15 @@ def index_dtype(words: int) -> type[np.unsignedinteger]:
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _frusta_meet(arena, offset, first, length, offsets, firsts, lengths, out):
+def _frusta_meet(arena, first, words, offsets, firsts, lengths, out):
     """out[c]: whether block c's in-frustum words (the first of its block) share a bit
-    with the block at ``offset``'s over the words both ranges cover."""
+    with ``words``, the grid's words [first, first + words.size), where both cover."""
     for c in range(offsets.size):
-        lo, hi = max(first, firsts[c]), min(first + length, firsts[c] + lengths[c])
-        a, b = offset - first, offsets[c] - firsts[c]
+        lo, hi = max(first, firsts[c]), min(first + words.size, firsts[c] + lengths[c])
+        b = offsets[c] - firsts[c]
         meet = False
         for w in range(lo, hi):
-            if arena[a + w] & arena[b + w]:
+            if words[w - first] & arena[b + w]:
                 meet = True
                 break
         out[c] = meet
@@ -753,6 +761,16 @@ def region_ratios(library: VisibilityLibrary, slots: NDArray[np.int64], region_i
                    np.asarray(region_indices, dtype=np.int64), region_weights,
                    int(min_cameras), out)
     return out
+
+
+def region_bits(region_indices: ArrayLike) -> tuple[int, NDArray[np.uint64]]:
+    """(first, bits): a region's voxels (R,) int64 indices as a bit set (n,) uint64 over
+    the grid's words [first, first + n), the words they lie in (n 0 when none)."""
+    indices = np.asarray(region_indices, dtype=np.int64)
+    lo, hi = _region_span(indices)
+    bits = np.zeros(hi - lo, dtype=np.uint64)
+    np.bitwise_or.at(bits, (indices >> 6) - lo, np.uint64(1) << (indices & 63).astype(np.uint64))
+    return int(lo), bits
 
 
 def layout_labels(library: VisibilityLibrary, slots: NDArray[np.int64], pose: int,

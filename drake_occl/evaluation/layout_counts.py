@@ -54,21 +54,36 @@ class LayoutCounts:
                       self.levels, self.counts)
         self._unmoved: dict[Hashable, NDArray[np.float64]] = {}
 
-    def reaches(self, library: VisibilityLibrary, old: int, new: int, words: tuple[int, int]
-                ) -> bool:
-        """Whether the blocks of slots ``old`` and ``new`` (-1: none) reach any of the
-        words ``words`` [first, end): a region there may change with the move."""
-        return bool(self.reaching(library, old, np.array([new]), words)[0])
+    def reaches(self, library: VisibilityLibrary, old: int, new: int,
+                region: tuple[int, NDArray[np.uint64]]) -> bool:
+        """Whether the frustum of slot ``old`` or ``new`` (-1: none) holds a voxel of
+        ``region`` (first word, (n,) uint64 its voxels' bits over words [first, first
+        + n)): only then may the region's ratios change with the move."""
+        return bool(self.meeting(library, np.array([old, new]), region).any())
 
-    def unmoved_ratios(self, key: Hashable, library: VisibilityLibrary,
+    def meeting(self, library: VisibilityLibrary, slots: NDArray[np.int64],
+                region: tuple[int, NDArray[np.uint64]]) -> NDArray[np.bool_]:
+        """(L,) bool: whether the frustum of each slot of ``slots`` (L,) int64 (-1: none)
+        holds a voxel of ``region`` (as :meth:`reaches`). A covered set lies in its
+        frustum: a camera whose frustum holds none of the region's voxels changes no
+        bit :func:`region_ratios` reads, whatever its other words."""
+        slots = np.asarray(slots, dtype=np.int64)
+        out = np.zeros(len(slots), dtype=bool)
+        real = slots >= 0
+        out[real] = library.frusta_meet_words(*region, slots[real])
+        return out
+
+    def unmoved_ratios(self, key: Hashable, library: VisibilityLibrary, old: int,
                        region_indices: NDArray[np.int64], region_weights: NDArray[np.float64],
                        pose_indices: PoseIndices, min_cameras: int = 1) -> NDArray[np.float64]:
-        """(K,) float64: the counted layout's :func:`region_ratios` over
-        ``pose_indices``, computed once per ``key``: exactly what :meth:`moved_ratios`
-        gives for a move that :meth:`reaches` none of the region's words."""
+        """(K,) float64: :func:`region_ratios` over ``pose_indices`` of the counted layout
+        without the camera in slot ``old`` (-1: the layout itself), computed once per
+        ``key`` (which should name that camera: a library slot may change hands):
+        exactly what :meth:`moved_ratios` gives for any new camera whose frustum holds
+        none of the region's voxels (:meth:`meeting`)."""
         if key not in self._unmoved:
             self._unmoved[key] = self.moved_ratios(
-                library, -1, -1, region_indices, region_weights, pose_indices, min_cameras)
+                library, old, -1, region_indices, region_weights, pose_indices, min_cameras)
         return self._unmoved[key]
 
     def moved_volumes(self, library: VisibilityLibrary, old: int, new: int,
@@ -115,15 +130,6 @@ class LayoutCounts:
                       np.asarray(region_indices, dtype=np.int64), region_weights,
                       max(1, int(min_cameras)), out)
         return out
-
-    def reaching(self, library: VisibilityLibrary, old: int, news: NDArray[np.int64],
-                 words: tuple[int, int]) -> NDArray[np.bool_]:
-        """(L,) bool: :meth:`reaches` for each slot of ``news`` (L,) int64."""
-        offsets, firsts, lengths = _blocks(library, news)
-        _, o_first, o_length = _block(library, old)
-        old_in = o_length > 0 and o_first < words[1] and words[0] < o_first + o_length
-        return old_in | ((lengths > 0) & (firsts < words[1]) & (words[0] < firsts + lengths))
-
 
 def _blocks(library: VisibilityLibrary, slots: NDArray[np.int64]
             ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
@@ -190,7 +196,7 @@ def _moved_level(levels, k, p, w, o, n):
     return (levels[k - 1, p, w] & same) | (levels[k, p, w] & leaving) | (below & joining)
 
 
-@numba.njit(cache=True, boundscheck=False)
+@numba.njit(parallel=True, cache=True, boundscheck=False)
 def _moved_volumes(levels, counts, arena, index, library_poses, o_offset, o_first, o_length,
                    n_offsets, n_firsts, n_lengths, poses, full, offsets, bits, delta,
                    partial_words, out):
@@ -201,9 +207,9 @@ def _moved_volumes(levels, counts, arena, index, library_poses, o_offset, o_firs
     olds = np.empty((poses.size, o_length), dtype=np.uint64)  # o's rows, decoded once
     for k in range(poses.size):
         _decode(arena, index, o_offset, o_length, library_poses, 1 + poses[k], olds[k])
-    new = np.empty(max(1, n_lengths.max()) if n_lengths.size else 1, dtype=np.uint64)
-    for c in range(n_offsets.size):
+    for c in numba.prange(n_offsets.size):  # trials apart: each thread its own row
         n_offset, n_first, n_length = n_offsets[c], n_firsts[c], n_lengths[c]
+        new = np.empty(max(1, n_length), dtype=np.uint64)
         a0, a1, b0, b1 = _reached((o_first, o_length), (n_first, n_length))
         for k in range(poses.size):
             p = poses[k]
@@ -249,7 +255,7 @@ def _reached(o_block, n_block):
     return a0, a1, b0, b1
 
 
-@numba.njit(cache=True, boundscheck=False)
+@numba.njit(parallel=True, cache=True, boundscheck=False)
 def _moved_ratios(levels, arena, index, library_poses, o_offset, o_first, o_length, n_offsets,
                   n_firsts, n_lengths, poses, indices, weights, min_cameras, out):
     """out[c, k]: _region_ratios in pose poses[k] of the counted layout with block o's
@@ -259,8 +265,8 @@ def _moved_ratios(levels, arena, index, library_poses, o_offset, o_first, o_leng
     for k in range(poses.size):
         _decode_span(arena, index, o_offset, o_first, o_length, library_poses, 1 + poses[k],
                      lo, hi, olds[k])
-    new = np.empty(hi - lo, dtype=np.uint64)
-    for c in range(n_offsets.size):
+    for c in numba.prange(n_offsets.size):  # trials apart: each thread its own row
+        new = np.empty(hi - lo, dtype=np.uint64)
         for k in range(poses.size):
             p = poses[k]
             _decode_span(arena, index, n_offsets[c], n_firsts[c], n_lengths[c], library_poses,

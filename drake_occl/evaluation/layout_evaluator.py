@@ -30,9 +30,11 @@ from drake_occl.evaluation.camera_visibility import (
     VisibilityRenderer,
     VoxelWeights,
     camera_counts,
+    camera_key,
     coverage_depth,
     layout_labels,
     layout_volumes,
+    region_bits,
     region_ratios,
     word_count,
 )
@@ -175,10 +177,8 @@ class LayoutEvaluator:
         self._regions = [(name, indices, weights, region.min_cameras)
                          for (name, indices, weights, _), region
                          in zip(self.coverage.regions(), scenario.critical_regions)]
-        # Per region, the words [first, end) its voxels lie in: a move that reaches
-        # none of them leaves its ratios as they were.
-        self._region_words = [((int(indices.min()) >> 6, (int(indices.max()) >> 6) + 1)
-                               if len(indices) else (0, 0)) for _, indices, _, _ in self._regions]
+        # Per region, its voxels as bits over the words they lie in (region_bits).
+        self._region_words = [region_bits(indices) for _, indices, _, _ in self._regions]
         self._in_regions = np.zeros(self.grid.count, dtype=bool)
         for _, indices, _, _ in self._regions:
             self._in_regions[indices] = True
@@ -357,19 +357,26 @@ class LayoutEvaluator:
         slots = self.library.slots([*trials, *cameras[index:index + 1]])  # kept together
         news = slots[:len(trials)] if trials else np.array([-1])
         old = int(slots[len(trials)]) if index < len(cameras) else -1
+        # Per region, the trials whose frusta hold none of its voxels share one figure:
+        # the base's without the old camera (or the base's, where that holds none).
+        meets_old = [old >= 0 and bool(counts.meeting(self.library, np.array([old]), bits)[0])
+                     for bits in self._region_words]
+        old_key = camera_key(cameras[index]) if index < len(cameras) else None
         columns = []
         for pose_set in self.pose_sets(names):
             indices = pose_set.indices
             columns.append(counts.moved_volumes_many(self.library, old, news, self.weights,
                                                      indices))
-            for (name, region_indices, _, min_cameras), words, weights in zip(
-                    self._regions, self._region_words, self._region_weights(pose_set)):
+            for (name, region_indices, _, min_cameras), bits, weights, with_old in zip(
+                    self._regions, self._region_words, self._region_weights(pose_set),
+                    meets_old):
                 region = (region_indices, weights, indices, min_cameras)
-                reaching = counts.reaching(self.library, old, news, words)
+                reaching = counts.meeting(self.library, news, bits)
                 ratios = np.empty((len(news), len(indices)))
                 if not reaching.all():
-                    ratios[~reaching] = counts.unmoved_ratios((pose_set.name, name),
-                                                              self.library, *region)
+                    ratios[~reaching] = counts.unmoved_ratios(
+                        (pose_set.name, name, old_key if with_old else None), self.library,
+                        old if with_old else -1, *region)
                 if reaching.any():
                     ratios[reaching] = counts.moved_ratios_many(self.library, old,
                                                                 news[reaching], *region)

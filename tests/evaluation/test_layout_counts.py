@@ -13,6 +13,7 @@ from drake_occl.evaluation.camera_visibility import (
     VisibilityLibrary,
     VoxelWeights,
     layout_volumes,
+    region_bits,
     region_ratios,
     word_count,
 )
@@ -123,8 +124,7 @@ def test_a_move_between_blocks_far_apart_counts_only_their_words():
     gap = np.arange(64 * 10, 64 * 20)  # words 10-19: neither block's
     under_new = np.arange(64 * (words - 6), 64 * (words - 4))
     for region, reached in ((gap, False), (under_new, True)):
-        region_words = (int(region.min()) >> 6, (int(region.max()) >> 6) + 1)
-        assert counts.reaches(library, 0, 1, region_words) == reached
+        assert counts.reaches(library, 0, 1, region_bits(region)) == reached
         region_weights = np.full((POSES, region.size), 1e-6)
         moved = region_ratios(library, np.array([1, 2]), region, region_weights, poses)
         assert np.array_equal(counts.moved_ratios(library, 0, 1, region, region_weights,
@@ -134,5 +134,54 @@ def test_a_move_between_blocks_far_apart_counts_only_their_words():
             assert not np.array_equal(moved, before)
         else:
             assert np.array_equal(moved, before)
-            assert np.array_equal(counts.unmoved_ratios("gap", library, region,
+            assert np.array_equal(counts.unmoved_ratios("gap", library, -1, region,
                                                         region_weights, poses), moved)
+
+
+def test_a_frustum_that_holds_no_region_voxel_leaves_its_ratios_even_across_its_words():
+    """A region whose voxels lie between the frustum's, inside the words of both
+    cameras' blocks: reaches is False, and the moved ratios are the unmoved ones
+    bit for bit; with one region voxel in the new frustum it is True."""
+    grid = VoxelGrid([0, 0, 0], [1.03, 0.5, 0.47], 0.02)
+    words = word_count(grid.count)
+    rng = np.random.default_rng(7)
+    region = np.arange(64 * 8, 64 * 16, 3)  # every third voxel of words 8-15
+    outside = np.ones(words * 64, dtype=bool)
+    outside[region] = False
+
+    def camera(frustum):
+        in_frustum = frustum & (np.arange(words * 64) < grid.count)
+        covered = in_frustum & (rng.random((POSES, words * 64)) < 0.6)
+        packed = np.packbits(np.vstack([in_frustum, covered]), axis=1,
+                             bitorder="little").view(np.uint64)
+        return CameraVisibility(words, 0, packed[0], packed[1:])
+
+    one_voxel = outside.copy()
+    one_voxel[region[5]] = True
+    visibilities = [camera(outside & (rng.random(words * 64) < 0.8)) for _ in range(3)]
+    visibilities.append(camera(one_voxel & (rng.random(words * 64) < 0.8)))
+    library = VisibilityLibrary(lambda batch: visibilities[:len(batch)])
+    placement = type("P", (), {"height": 2.0, "roll_deg": 0.0})
+    library.slots(layout_from_vector(placement, np.repeat(np.arange(4), 4)).cameras)
+    region_weights = np.full((POSES, region.size), 1e-6)
+    poses = np.arange(POSES)
+    # The region: 84 of the 512 voxels of words 8-15, which both blocks cover.
+    with_regions = LayoutCounts(library, np.array([0, 2]), 2, POSES, words)
+    assert not with_regions.reaches(library, 0, 1, region_bits(region))
+    moved = region_ratios(library, np.array([1, 2]), region, region_weights, poses)
+    assert np.array_equal(with_regions.unmoved_ratios("r", library, 0, region, region_weights,
+                                                      poses), moved)
+    assert with_regions.reaches(library, 0, 3, region_bits(region))
+    assert with_regions.reaches(library, 3, -1, region_bits(region))
+    assert not with_regions.reaches(library, -1, 1, region_bits(region))
+    # The old camera holds a region voxel, the new one none: the base's ratios without
+    # the old camera, whatever the new one covers elsewhere.
+    with_three = LayoutCounts(library, np.array([3, 2]), 2, POSES, words)
+    without = region_ratios(library, np.array([2]), region, region_weights, poses)
+    assert not np.array_equal(without, region_ratios(library, np.array([3, 2]), region,
+                                                     region_weights, poses))
+    for new in (0, 1):
+        assert np.array_equal(with_three.moved_ratios(library, 3, new, region, region_weights,
+                                                      poses), without)
+    assert np.array_equal(with_three.unmoved_ratios("r", library, 3, region, region_weights,
+                                                    poses), without)
