@@ -43,6 +43,7 @@ from drake_occl.perception.occlusion_kernel import (
     OCCLUDED,
     OUT_OF_SIGHT,
     depth_thresholds,
+    frustum_slab,
     project_voxels,
 )
 from drake_occl.perception.voxel_grid import VoxelGrid
@@ -160,6 +161,7 @@ class VisibilityRenderer:
         self.words = word_count(self.grid.count)
         self._pixels = np.empty((self.grid.count, 1), dtype=np.int32)
         self._depths = np.empty((self.grid.count, 1), dtype=np.float32)
+        self._slab_voxels = len(self.grid.axes[1]) * len(self.grid.axes[2])  # per x index
         self._bodies: dict[str, FrustumBodies] = {}
         self._culling: dict[str, RenderCulling] = {}  # sensor name -> its context's
         self.renders = self.renders_reused = 0
@@ -301,13 +303,18 @@ class VisibilityRenderer:
         """Packs the sets of one camera at X_WC from its per-pose thresholds
         (_render_thresholds)."""
         model = self.model(camera.sensor)
-        project_voxels(self.grid, model, [X_WC], self._pixels, self._depths)
-        pixels, depths = self._pixels[:, 0], self._depths[:, 0]
+        # Only the voxels of the frustum's x slab are projected (x is the slowest axis:
+        # they run from index ``start``); in a line, a fifth of the grid.
+        a, b = frustum_slab(self.grid, model, X_WC)
+        start, size = a * self._slab_voxels, (b - a) * self._slab_voxels
+        project_voxels(self.grid, model, [X_WC], self._pixels[:size], self._depths[:size],
+                       slab=(a, b))
+        pixels, depths = self._pixels[:size, 0], self._depths[:size, 0]
         in_frustum = np.zeros(self.words, dtype=np.uint64)
-        _pack_in_frustum(pixels, in_frustum)
-        # Each pose tests the voxels in the frustum only: in a line, a fifth of them.
+        _pack_in_frustum(pixels, start, in_frustum)
+        # Each pose tests the voxels in the frustum only.
         visible = np.flatnonzero(pixels >= 0)
-        pixels, depths = pixels[visible], depths[visible]
+        pixels, depths, visible = pixels[visible], depths[visible], visible + start
         covered = np.zeros((len(self.poses), self.words), dtype=np.uint64)
         reused = 0
         for p, image in enumerate(thresholds):
@@ -338,12 +345,13 @@ def render_order(cameras: Sequence[CameraPose]) -> list[int]:
 
 
 @numba.njit(cache=True, boundscheck=False)
-def _pack_in_frustum(pixels, words):
-    """Sets bit i of ``words`` where voxel i projects into the image. One thread:
-    workers already use every core."""
+def _pack_in_frustum(pixels, start, words):
+    """Sets bit start + i of ``words`` where voxel start + i projects into the image
+    (pixels[i] >= 0). One thread: workers already use every core."""
     words[:] = 0
-    for i in range(pixels.size):
-        if pixels[i] >= 0:
+    for k in range(pixels.size):
+        if pixels[k] >= 0:
+            i = start + k
             words[i >> 6] |= np.uint64(1) << np.uint64(i & 63)
 
 

@@ -159,15 +159,55 @@ def classify_voxels_numpy(centres: NDArray[np.float64], model: Models,
 
 
 def project_voxels(grid: VoxelGrid, model: Models, X_WCs: Sequence[RigidTransform],
-                   pixels: NDArray[np.int32], depths: NDArray[np.float32]) -> None:
+                   pixels: NDArray[np.int32], depths: NDArray[np.float32],
+                   slab: tuple[int, int] | None = None) -> None:
     """Projects every voxel centre into cameras at X_WCs, in place.
 
     ``model``: as classify_voxels'; ``pixels``: (grid.count, M) int32, the pixel
     index (-1 outside the frustum);
     ``depths``: (grid.count, M) float32, the optical depth [m], rounded up.
+    ``slab`` [a, b): the voxels of x indices a to b - 1 only, whose indices run from
+    a * ny * nz to b * ny * nz (x is the slowest axis): the first (b - a) * ny * nz
+    rows of ``pixels`` and ``depths`` take theirs (:func:`frustum_slab`).
     """
     R_CW, p_CW = camera_arrays(X_WCs)
-    _project(*grid.axes, R_CW, p_CW, *_intrinsics(per_camera(model, len(X_WCs))), pixels, depths)
+    xs, ys, zs = grid.axes
+    if slab is not None:
+        xs = xs[slab[0]:slab[1]]
+    _project(xs, ys, zs, R_CW, p_CW, *_intrinsics(per_camera(model, len(X_WCs))), pixels,
+             depths)
+
+
+def frustum_slab(grid: VoxelGrid, model: DepthCameraModel, X_WC: RigidTransform
+                 ) -> tuple[int, int]:
+    """[a, b): the x indices of the voxels whose centres a camera at X_WC may see.
+
+    The frustum (z_near to z_far over the image) lies in the pyramid of the pinhole
+    and the image's corners at z_far; cut to the grid's heights, that pyramid's
+    vertices are its own vertices at those heights and the points where its edges
+    cross them, and its x extent theirs (widened by a voxel, for rounding). In a
+    line of cells a camera's slab is a cell or two of the grid.
+    """
+    z = model.z_far
+    corners = [[(u - model.cx) * z / model.fx, (v - model.cy) * z / model.fy, z]
+               for u, v in ((0.0, 0.0), (model.width, 0.0), (model.width, model.height),
+                            (0.0, model.height))]  # around the image
+    vertices = np.array([[0.0, 0.0, 0.0], *corners]) @ X_WC.rotation().matrix().T \
+        + X_WC.translation()
+    edges = [(0, k) for k in range(1, 5)] + [(k, k % 4 + 1) for k in range(1, 5)]
+    low, high = grid.min[2] - grid.size, grid.max[2] + grid.size
+    heights = vertices[:, 2]
+    kept = list(vertices[(heights >= low) & (heights <= high), 0])
+    for i, j in edges:
+        for plane in (low, high):
+            if (heights[i] - plane) * (heights[j] - plane) < 0:  # the edge crosses it
+                t = (plane - heights[i]) / (heights[j] - heights[i])
+                kept.append(vertices[i, 0] + t * (vertices[j, 0] - vertices[i, 0]))
+    if not kept:
+        return 0, 0
+    xs = grid.axes[0]
+    return (int(np.searchsorted(xs, min(kept) - grid.size, side="left")),
+            int(np.searchsorted(xs, max(kept) + grid.size, side="right")))
 
 
 @numba.njit(cache=True, boundscheck=False, inline="always")

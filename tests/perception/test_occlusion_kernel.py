@@ -26,6 +26,8 @@ from drake_occl.perception.occlusion_kernel import (
     FixedCameraClassifier,
     classify_voxels,
     classify_voxels_numpy,
+    frustum_slab,
+    project_voxels,
 )
 from drake_occl.perception.voxel_grid import VoxelGrid
 from tests.box_geometry import HALF_FOV_X, frustum_halfspaces, pooled_spread, shadow_bounds
@@ -278,6 +280,34 @@ def test_a_depth_rounding_onto_the_threshold_is_occluded(d435_model):
         assert labels.tolist() == [OCCLUDED]
     depth[:] = np.nextafter(threshold, np.float32(np.inf))  # the next float32 covers it
     assert classify_voxels(grid, model, [X_WC], [depth], 0.0).tolist() == [COVERED]
+
+
+def test_a_camera_projects_no_voxel_outside_its_frustum_slab(d435_model):
+    """Over a 12 m line-like grid, every voxel a camera's frustum holds lies in its
+    frustum_slab, and projecting the slab alone gives those voxels' pixels and
+    depths exactly; a camera mid-line has a slab of a few metres."""
+    model = d435_model()
+    grid = VoxelGrid([0, 0, 0], [12.0, 2.0, 2.0], 0.1)
+    nx, per_x = len(grid.axes[0]), len(grid.axes[1]) * len(grid.axes[2])
+    full_pixels = np.empty((grid.count, 1), np.int32)
+    full_depths = np.empty((grid.count, 1), np.float32)
+    rng = np.random.default_rng(3)
+    for _ in range(12):
+        X_WC = camera_pose_in_world([rng.uniform(-1, 13), rng.uniform(-0.5, 2.5),
+                                     rng.uniform(0.5, 2.5)],
+                                    rng.uniform(-np.pi, np.pi), rng.uniform(-np.pi / 2, np.pi / 2))
+        project_voxels(grid, model, [X_WC], full_pixels, full_depths)
+        a, b = frustum_slab(grid, model, X_WC)
+        seen_x = np.flatnonzero(full_pixels[:, 0] >= 0) // per_x
+        assert seen_x.size == 0 or (a <= seen_x.min() and seen_x.max() < b)
+        pixels = np.empty(((b - a) * per_x, 1), np.int32)
+        depths = np.empty(((b - a) * per_x, 1), np.float32)
+        project_voxels(grid, model, [X_WC], pixels, depths, slab=(a, b))
+        np.testing.assert_array_equal(pixels, full_pixels[a * per_x:b * per_x])
+        np.testing.assert_array_equal(depths, full_depths[a * per_x:b * per_x])
+    X_WC = camera_pose_in_world([6.0, 0.0, 2.2], np.radians(90), np.radians(45))
+    a, b = frustum_slab(grid, model, X_WC)
+    assert 0 < a and b < nx, (model.z_far, a, b)
 
 
 class TestSensorsOfTheirOwn:
