@@ -543,7 +543,8 @@ class VisibilityLibrary:
         self._largest = max(self._largest, size)
         self._slots[key] = slot
 
-    def _batch(self) -> int:
+    @property
+    def batch_cameras(self) -> int:
         """Cameras computed per batch: what a quarter of the limit holds at the
         largest camera so far (a few before the first camera)."""
         if not self._largest:
@@ -568,7 +569,7 @@ class VisibilityLibrary:
         self.misses += len(missing)
         todo = list(missing.items())
         while todo:
-            size = self._batch()
+            size = self.batch_cameras
             batch, todo = todo[:size], todo[size:]
             # In render order: the batch's chunks are neighbours, and each is stored
             # as soon as it is done, not the whole batch held at once.

@@ -394,11 +394,17 @@ def refine(problem: CameraPlacementProblem, x: np.ndarray, new_cameras: int
            ) -> tuple[np.ndarray, float]:
     """Moves one camera at a time while the score (chebyshev_score, the worst
     objective) improves, rendering at most ``new_cameras`` cameras. A round tries
-    one camera moved by plus and minus the step in each variable (in one batch, so
-    workers render them together) and takes the best improving move; the cameras
-    take turns, and the steps halve once no camera improves at the current steps.
-    The steps are the encoding's (on the plane: from 0.2 m, 0.2 m, 4 and 8 degrees down
-    to 1 cm and 0.25 degrees).
+    one camera moved by plus and minus the step in each variable and takes the best
+    improving move; the cameras take turns, and the steps halve once no camera
+    improves at the current steps. The steps are the encoding's (on the plane: from
+    0.2 m, 0.2 m, 4 and 8 degrees down to 1 cm and 0.25 degrees).
+
+    A camera's trials depend on its own variables only, and the steps hold until
+    every camera has failed in turn: the trials of the rounds ahead are rendered in
+    one batch (:func:`_render_ahead`), as many rounds as surely come before the
+    steps halve or the budget runs out, so workers render large chunks of
+    neighbours; each round counts the renders it would have made alone, and the
+    search is the same as round by round.
 
     Returns (x, score): the refined decision vector and its score.
     """
@@ -409,19 +415,16 @@ def refine(problem: CameraPlacementProblem, x: np.ndarray, new_cameras: int
     best = _score_of(problem, x)
     scorer = MoveScorer(problem, x)
     spent, camera, stalled = 0, 0, 0
+    ahead: dict[int, int] = {}  # camera -> the renders of its round, rendered ahead
     while spent < new_cameras and np.any(steps >= min_steps):
-        trials = []
-        for k in np.flatnonzero(steps >= min_steps):
-            for sign in (1.0, -1.0):
-                trial = x.copy()
-                trial[encoding.width * camera + k] += sign * steps[k]
-                trial = encoding.into_bounds(trial).ravel()
-                if not np.array_equal(trial, x):
-                    trials.append(trial)
+        if camera not in ahead:
+            ahead = _render_ahead(problem, x, camera, steps, new_cameras - spent,
+                                  problem.num_cameras - stalled)
+        trials = _refine_trials(problem, x, camera, steps)
         before = library.misses
         library.ensure([problem.layout(t).cameras[camera] for t in trials])
-        spent += library.misses - before
         scores = [scorer.score(t) for t in trials]
+        spent += ahead.pop(camera) + library.misses - before
         best_trial = int(np.argmin(scores)) if scores else -1
         if best_trial >= 0 and scores[best_trial] < best - 1e-12:
             x, best, stalled = trials[best_trial], scores[best_trial], 0
@@ -432,3 +435,49 @@ def refine(problem: CameraPlacementProblem, x: np.ndarray, new_cameras: int
                 steps, stalled = steps / 2, 0
         camera = (camera + 1) % problem.num_cameras
     return x, best
+
+
+def _refine_trials(problem: CameraPlacementProblem, x: np.ndarray, camera: int,
+                   steps: np.ndarray) -> list[np.ndarray]:
+    """The layouts of a refine round: ``x`` with camera ``camera`` moved by plus and
+    minus each step still at least the encoding's least, within bounds."""
+    encoding = problem.encoding
+    trials = []
+    for k in np.flatnonzero(steps >= encoding.refine_min_steps):
+        for sign in (1.0, -1.0):
+            trial = x.copy()
+            trial[encoding.width * camera + k] += sign * steps[k]
+            trial = encoding.into_bounds(trial).ravel()
+            if not np.array_equal(trial, x):
+                trials.append(trial)
+    return trials
+
+
+def _render_ahead(problem: CameraPlacementProblem, x: np.ndarray, camera: int,
+                  steps: np.ndarray, budget: int, rounds: int) -> dict[int, int]:
+    """Renders in one batch the new trial cameras of the refine rounds of cameras
+    ``camera``, ``camera`` + 1, ... (cyclic): at most ``rounds`` of them (the
+    rounds before the steps may halve), each begun only while the renders of those
+    before it stay below ``budget`` (as refine would begin it), and at most the
+    library's batch. Returns {camera: the renders its round takes}."""
+    library = problem.evaluator.library
+    renders: dict[int, int] = {}
+    batch: list[CameraPose] = []
+    keys: set[CameraKey] = set()
+    for r in range(rounds):
+        moved = (camera + r) % problem.num_cameras
+        if r and sum(renders.values()) >= budget:
+            break
+        new = []
+        for trial in _refine_trials(problem, x, moved, steps):
+            candidate = problem.layout(trial).cameras[moved]
+            key = camera_key(candidate)
+            if key not in keys and candidate not in library:
+                keys.add(key)
+                new.append(candidate)
+        if r and len(batch) + len(new) > library.batch_cameras:
+            break
+        renders[moved] = len(new)
+        batch += new
+    library.ensure(batch)
+    return renders

@@ -107,6 +107,59 @@ def test_refine_never_worsens_and_renders_at_most_its_budget_and_a_round(problem
     assert best == score(problem, x) <= score(problem, start)
 
 
+def refine_round_by_round(problem, x, budget):
+    """The reference refine: each round's trials rendered alone and counted in full."""
+    encoding, library = problem.encoding, problem.evaluator.library
+    steps, least = encoding.refine_start_steps.copy(), encoding.refine_min_steps
+    best, spent, camera, stalled = score(problem, x), 0, 0, 0
+    while spent < budget and np.any(steps >= least):
+        trials = []
+        for k in np.flatnonzero(steps >= least):
+            for sign in (1.0, -1.0):
+                trial = x.copy()
+                trial[encoding.width * camera + k] += sign * steps[k]
+                trial = encoding.into_bounds(trial).ravel()
+                if not np.array_equal(trial, x):
+                    trials.append(trial)
+        before = library.misses
+        library.ensure([layout_from_vector(problem.placement, t).cameras[camera] for t in trials])
+        spent += library.misses - before
+        scores = [score(problem, t) for t in trials]
+        if min(scores) < best - 1e-12:
+            x, best, stalled = trials[int(np.argmin(scores))], min(scores), 0
+        else:
+            stalled += 1
+            if stalled == problem.num_cameras:
+                steps, stalled = steps / 2, 0
+        camera = (camera + 1) % problem.num_cameras
+    return x, best, spent
+
+
+@pytest.mark.parametrize("budget", ["first round", 40])
+def test_refine_renders_rounds_ahead_and_searches_as_round_by_round(
+        write_cell, optimization_cell_yaml, budget):
+    """Two fresh problems, the reference and refine: the same layout, score and renders,
+    where the budget is what the first round renders (rendering ahead must not begin
+    the second) and where it is larger (refine renders rounds together)."""
+    def fresh():
+        evaluator = LayoutEvaluator(load_scenario(filename=write_cell(optimization_cell_yaml())))
+        return CameraPlacementProblem(evaluator, 2)
+
+    reference, searched = fresh(), fresh()
+    start = rendered(reference, candidate_cameras(reference, 2, 5)).ravel()
+    rendered(searched, start.reshape(2, -1))
+    if budget == "first round":
+        budget = refine_round_by_round(fresh(), start, 1)[2]
+    x_ref, best_ref, spent_ref = refine_round_by_round(reference, start, budget)
+    library = searched.evaluator.library
+    batches, compute_many = [], library.compute_many
+    library.compute_many = lambda cameras: (batches.append(len(cameras)), compute_many(cameras))[1]
+    before = library.misses
+    x, best = refine(searched, start, budget)
+    assert np.array_equal(x, x_ref) and best == best_ref
+    assert library.misses - before == spent_ref
+    assert max(batches) > 8 if budget == 40 else batches == [budget]
+
 @pytest.mark.parametrize("objective", ["uncovered", "drop_one"])
 def test_move_scorer_scores_as_a_full_count(problem, objective):
     problem.objective = objective
