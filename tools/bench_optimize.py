@@ -65,14 +65,14 @@ def cold_candidate(evaluator, cell, context, layout):
 
 def every_body_drawn(evaluator, camera):
     """Renders ``camera`` as a new camera but draws every body in view in every pose,
-    the still ones too (VisibilityRenderer._static_images declined): the reference
-    for drawing them once per camera."""
+    the still ones too (VisibilityRenderer.draw_still_once off): the reference for
+    drawing them once per camera."""
     renderer = evaluator.renderer
-    renderer._static_images = lambda *args: None
+    renderer.draw_still_once = False
     try:
         return renderer.compute(camera)
     finally:
-        del renderer._static_images
+        renderer.draw_still_once = True
 
 
 def optimize_run(figures):

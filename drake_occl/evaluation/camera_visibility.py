@@ -165,6 +165,9 @@ class VisibilityRenderer:
         self._bodies: dict[str, FrustumBodies] = {}
         self._culling: dict[str, RenderCulling] = {}  # sensor name -> its context's
         self.renders = self.renders_reused = 0
+        self.draw_still_once = True
+        """False: every pose draws the still bodies in view too (the reference that
+        tools/bench_optimize.py times drawing them once against)."""
 
     def bodies(self, sensor: str | None = None) -> FrustumBodies:
         """The bodies and their poses in ``poses`` (fixed from the first use on), against
@@ -226,7 +229,7 @@ class VisibilityRenderer:
         the chunk can see (RenderCulling). Posing the robots moves every geometry in
         the renderer, and VTK draws geometry far beyond the depth range: in a line of
         cells both cost more than the render itself. The bodies that stand still are
-        drawn once per camera (:meth:`_static_images`). The images are the same as
+        drawn once per camera (:meth:`_still_images`). The images are the same as
         camera by camera with every body."""
         cameras = list(cameras)
         X_WCs = [camera_transform(camera) for camera in cameras]
@@ -246,7 +249,13 @@ class VisibilityRenderer:
                            inside: list[NDArray[np.bool_]]) -> list[list[Any]]:
         """Per camera, per pose: the depth_thresholds of its pooled image, or the
         index of the earlier pose whose image it shares (FrustumBodies).
-        ``inside``: per camera, FrustumBodies.inside of its X_WC, (P, B) bool."""
+        ``inside``: per camera, FrustumBodies.inside of its X_WC, (P, B) bool.
+
+        Where the bodies in view both stand still and move, the still ones are drawn
+        once per camera (:meth:`_still_images`) and each pose draws the moving ones;
+        of the two passes, the one whose bodies the renderer shows more of already
+        goes first (RenderCulling.changes): in turns, a chunk's second pass shows
+        what the next chunk's first one needs, and a role changes once, not twice."""
         firsts = [same_view_groups(self.bodies(camera.sensor).view_keys(X_WC, seen))
                   for camera, X_WC, seen in zip(cameras, X_WCs, inside)]
         images: list[list[Any]] = [[None] * len(self.poses) for _ in cameras]
@@ -256,10 +265,19 @@ class VisibilityRenderer:
         for sensor, members in by_sensor.items():
             cell, context = self._cell_of(sensor)
             model, culling = cell.camera_models[0], self.culling(sensor)
+            member_X_WCs = [X_WCs[i] for i in members]
             seen = np.any([inside[i].any(axis=0) for i in members], axis=0)
-            backgrounds = self._static_images(sensor, [X_WCs[i] for i in members], seen)
-            if backgrounds is None:
+            still = seen & self.bodies(sensor).static
+            split = (self.draw_still_once and still.any()
+                     and still.sum() < seen.sum())  # else one pass, as is
+            stills = None
+            if not split:
                 culling.show(seen)
+            elif culling.changes(still) <= culling.changes(seen & ~still):
+                stills = self._still_images(sensor, member_X_WCs, still)
+            if split:
+                culling.show(seen & ~still, min_hidden_share=0.0)
+            held: list[tuple[int, int, NDArray[np.float32]]] = []  # until the stills come
             for p, q in enumerate(self.poses):
                 if any(firsts[i][p] == p for i in members):
                     cell.set_positions(context, q)
@@ -269,33 +287,35 @@ class VisibilityRenderer:
                         continue
                     cell.set_camera_poses(context, [X_WCs[i]])
                     pooled = model.pool(cell.render_depth(context, 0))
-                    if backgrounds is not None:
-                        np.minimum(pooled, backgrounds[k], out=pooled)
+                    if split and stills is None:
+                        held.append((k, p, pooled))
+                        continue
+                    if stills is not None:
+                        np.minimum(pooled, stills[k], out=pooled)
                     images[i][p] = depth_thresholds(pooled, model, self.tolerance)
+            if held:
+                stills = self._still_images(sensor, member_X_WCs, still)
+                for k, p, pooled in held:
+                    np.minimum(pooled, stills[k], out=pooled)
+                    images[members[k]][p] = depth_thresholds(pooled, model, self.tolerance)
         return images
 
-    def _static_images(self, sensor: str | None, X_WCs: list[RigidTransform],
-                       seen: NDArray[np.bool_]) -> list[NDArray[np.float32]] | None:
-        """The pooled depth images of the bodies in ``seen`` (B,) bool that stand
-        still in every pose, one per camera at X_WCs, rendered once; the renderer then
-        shows the moving ones of ``seen`` only, whose images each pose composes with
-        these by a pixel-wise minimum. A depth image is the nearest surface per
-        pixel, and min-pooling commutes with the minimum: the composed images equal
-        those of every body in ``seen``, bit for bit (but where a still and a moving
-        face meet at equal depth, which either image measures alike). None, with the
-        renderer untouched, where ``seen`` holds no still body or no moving one."""
-        still = seen & self.bodies(sensor).static
-        if not still.any() or still.sum() == seen.sum():
-            return None
+    def _still_images(self, sensor: str | None, X_WCs: list[RigidTransform],
+                      still: NDArray[np.bool_]) -> list[NDArray[np.float32]]:
+        """The pooled depth images of the bodies ``still`` (B,) bool, which stand still
+        in every pose, one per camera at X_WCs, rendered once; each pose's image of
+        the moving bodies composes with these by a pixel-wise minimum. A depth image
+        is the nearest surface per pixel, and min-pooling commutes with the minimum:
+        the composed images equal those of all the bodies, bit for bit (but where a
+        still and a moving face meet at equal depth, which either image measures
+        alike). The renderer shows exactly ``still`` afterwards."""
         cell, context = self._cell_of(sensor)
-        culling = self.culling(sensor)
-        culling.show(still, min_hidden_share=0.0)
+        self.culling(sensor).show(still, min_hidden_share=0.0)
         cell.set_positions(context, self.poses[0])  # "still" is so in the poses only
         images = []
         for X_WC in X_WCs:
             cell.set_camera_poses(context, [X_WC])
             images.append(cell.camera_models[0].pool(cell.render_depth(context, 0)))
-        culling.show(seen & ~still, min_hidden_share=0.0)
         return images
 
     def _pack(self, camera: CameraPose, X_WC: RigidTransform, thresholds: list[Any]

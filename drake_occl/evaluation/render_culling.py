@@ -53,6 +53,11 @@ class RenderCulling:
         self.shown = np.ones(len(body_indices), dtype=bool)
         """(B,) bool: the bodies whose geometry the renderer draws now."""
 
+    def changes(self, wanted: NDArray[np.bool_]) -> int:
+        """The geometries whose role :meth:`show` of exactly ``wanted`` (B,) bool
+        would take or give back."""
+        return int(self._sizes[self.shown != wanted].sum())
+
     def show(self, wanted: NDArray[np.bool_] | None = None,
              min_hidden_share: float = MIN_HIDDEN_SHARE) -> None:
         """Draws the bodies ``wanted`` (None: all) and hides the others, when that

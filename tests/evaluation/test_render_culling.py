@@ -83,8 +83,9 @@ def test_still_bodies_rendered_once_compose_with_each_pose_into_the_full_image(l
     still = seen & renderer.bodies().static
     assert still.any() and (seen & ~still).any()
     full = [renderer.depth(X_WC, q) for q in renderer.poses]  # every body, pooled
-    backgrounds = renderer._static_images(None, [X_WC], seen)
-    assert (renderer.culling().shown == (seen & ~still)).all()  # the moving ones only
+    stills = renderer._still_images(None, [X_WC], still)
+    assert (renderer.culling().shown == still).all()
+    renderer.culling().show(seen & ~still, min_hidden_share=0.0)  # the moving ones only
     cell, context, model = renderer.cell, renderer.context, renderer.model()
     moving_alone = 0
     for q, expected in zip(renderer.poses, full):
@@ -92,8 +93,26 @@ def test_still_bodies_rendered_once_compose_with_each_pose_into_the_full_image(l
         cell.set_camera_poses(context, [X_WC])
         moving = model.pool(cell.render_depth(context, 0))
         moving_alone += not np.array_equal(moving, expected)
-        np.testing.assert_array_equal(np.minimum(moving, backgrounds[0]), expected)
+        np.testing.assert_array_equal(np.minimum(moving, stills[0]), expected)
     assert moving_alone == len(full)  # the still bodies' image matters in every pose
-    # Nothing to split where the bodies in view all move, or all stand still.
-    assert renderer._static_images(None, [X_WC], seen & ~still) is None
-    assert renderer._static_images(None, [X_WC], still) is None
+
+
+def test_either_pass_first_gives_the_sets_of_every_body_drawn_in_every_pose(line_2):
+    """compute_many draws first the still or the moving bodies, whichever the renderer
+    shows already: both orders give the sets of every body drawn in every pose."""
+    renderer = line_2.renderer
+    X_WC = camera_transform(ALONG)
+    seen = renderer.bodies().inside(X_WC).any(axis=0)
+    still = seen & renderer.bodies().static
+    renderer.draw_still_once = False
+    try:
+        expected = renderer.compute(ALONG)
+    finally:
+        renderer.draw_still_once = True
+    for shown, last in ((still, seen & ~still), (seen & ~still, still)):
+        renderer.culling().show(shown, min_hidden_share=0.0)
+        visibility = renderer.compute(ALONG)
+        assert (renderer.culling().shown == last).all()  # the other pass came second
+        assert visibility.first == expected.first
+        np.testing.assert_array_equal(visibility.in_frustum, expected.in_frustum)
+        np.testing.assert_array_equal(visibility.covered, expected.covered)
