@@ -178,7 +178,7 @@ class LayoutEvaluator:
                          for (name, indices, weights, _), region
                          in zip(self.coverage.regions(), scenario.critical_regions)]
         # Per region, its voxels as bits over the words they lie in (region_bits).
-        self._region_words = [region_bits(indices) for _, indices, _, _ in self._regions]
+        self._region_bits = [region_bits(indices) for _, indices, _, _ in self._regions]
         self._in_regions = np.zeros(self.grid.count, dtype=bool)
         for _, indices, _, _ in self._regions:
             self._in_regions[indices] = True
@@ -360,7 +360,7 @@ class LayoutEvaluator:
         # Per region, the trials whose frusta hold none of its voxels share one figure:
         # the base's without the old camera (or the base's, where that holds none).
         meets_old = [old >= 0 and bool(counts.meeting(self.library, np.array([old]), bits)[0])
-                     for bits in self._region_words]
+                     for bits in self._region_bits]
         old_key = camera_key(cameras[index]) if index < len(cameras) else None
         columns = []
         for pose_set in self.pose_sets(names):
@@ -368,7 +368,7 @@ class LayoutEvaluator:
             columns.append(counts.moved_volumes_many(self.library, old, news, self.weights,
                                                      indices))
             for (name, region_indices, _, min_cameras), bits, weights, with_old in zip(
-                    self._regions, self._region_words, self._region_weights(pose_set),
+                    self._regions, self._region_bits, self._region_weights(pose_set),
                     meets_old):
                 region = (region_indices, weights, indices, min_cameras)
                 reaching = counts.meeting(self.library, news, bits)
