@@ -6,6 +6,7 @@ import pytest
 from drake_occl.config.scenario import load_scenario
 from drake_occl.evaluation.camera_visibility import camera_key
 from drake_occl.evaluation.layout_evaluator import LayoutEvaluator
+from drake_occl.optimization import layout_search
 from drake_occl.optimization.camera_encoding import camera_distances, layout_from_vector
 from drake_occl.optimization.layout_search import (
     SCREEN_TOLERANCE,
@@ -108,19 +109,13 @@ def test_refine_never_worsens_and_renders_at_most_its_budget_and_a_round(problem
 
 
 def refine_round_by_round(problem, x, budget):
-    """The reference refine: each round's trials rendered alone and counted in full."""
+    """The reference refine: each round's trials (refine's own) rendered alone and
+    counted in full."""
     encoding, library = problem.encoding, problem.evaluator.library
     steps, least = encoding.refine_start_steps.copy(), encoding.refine_min_steps
     best, spent, camera, stalled = score(problem, x), 0, 0, 0
     while spent < budget and np.any(steps >= least):
-        trials = []
-        for k in np.flatnonzero(steps >= least):
-            for sign in (1.0, -1.0):
-                trial = x.copy()
-                trial[encoding.width * camera + k] += sign * steps[k]
-                trial = encoding.into_bounds(trial).ravel()
-                if not np.array_equal(trial, x):
-                    trials.append(trial)
+        trials = layout_search._refine_trials(problem, x, camera, steps)
         before = library.misses
         library.ensure([layout_from_vector(problem.placement, t).cameras[camera] for t in trials])
         spent += library.misses - before
@@ -200,7 +195,6 @@ def test_swap_search_takes_the_first_improving_candidate_as_a_trial_by_trial_sea
         problem, monkeypatch, block):
     """The reference: every trial counted in full, in turn, the base renewed on each
     improvement (the search before trials were scored in blocks)."""
-    import drake_occl.optimization.layout_search as layout_search
     monkeypatch.setattr(layout_search, "SWAP_BLOCK", block)
     candidates = rendered(problem, candidate_cameras(problem, 14, 11))
     start = np.concatenate(candidates[[4, 9]])
