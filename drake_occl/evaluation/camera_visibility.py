@@ -273,9 +273,9 @@ class VisibilityRenderer:
             stills = None
             if not split:
                 culling.show(seen)
-            elif culling.changes(still) <= culling.changes(seen & ~still):
-                stills = self._still_images(sensor, member_X_WCs, still)
-            if split:
+            else:
+                if culling.changes(still) <= culling.changes(seen & ~still):
+                    stills = self._still_images(sensor, member_X_WCs, still)
                 culling.show(seen & ~still, min_hidden_share=0.0)
             held: list[tuple[int, int, NDArray[np.float32]]] = []  # until the stills come
             for p, q in enumerate(self.poses):
@@ -482,12 +482,14 @@ class VisibilityLibrary:
 
     def frusta_meet_words(self, first: int, words: NDArray[np.uint64],
                           slots: NDArray[np.int64]) -> NDArray[np.bool_]:
-        """(L,) bool: whether the frustum of each camera in ``slots`` (L,) int64 holds a
-        voxel of the set ``words`` (n,) uint64 over the grid's words
-        [first, first + n)."""
-        out = np.empty(len(slots), dtype=bool)
-        _frusta_meet(self.arena, first, words, *self.blocks(np.asarray(slots, dtype=np.int64)),
-                     out)
+        """(L,) bool: whether the frustum of each camera in ``slots`` (L,) int64 (-1: no
+        camera, never) holds a voxel of the set ``words`` (n,) uint64 over the grid's
+        words [first, first + n)."""
+        slots = np.asarray(slots, dtype=np.int64)
+        out, real = np.zeros(len(slots), dtype=bool), slots >= 0
+        meet = np.empty(int(real.sum()), dtype=bool)
+        _frusta_meet(self.arena, first, words, *self.blocks(slots[real]), meet)
+        out[real] = meet
         return out
 
     def _new_slot(self) -> int:

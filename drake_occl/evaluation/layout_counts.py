@@ -58,20 +58,11 @@ class LayoutCounts:
                 region: tuple[int, NDArray[np.uint64]]) -> bool:
         """Whether the frustum of slot ``old`` or ``new`` (-1: none) holds a voxel of
         ``region`` (first word, (n,) uint64 its voxels' bits over words [first, first
-        + n)): only then may the region's ratios change with the move."""
-        return bool(self.meeting(library, np.array([old, new]), region).any())
-
-    def meeting(self, library: VisibilityLibrary, slots: NDArray[np.int64],
-                region: tuple[int, NDArray[np.uint64]]) -> NDArray[np.bool_]:
-        """(L,) bool: whether the frustum of each slot of ``slots`` (L,) int64 (-1: none)
-        holds a voxel of ``region`` (as :meth:`reaches`). A covered set lies in its
-        frustum: a camera whose frustum holds none of the region's voxels changes no
-        bit :func:`region_ratios` reads, whatever its other words."""
-        slots = np.asarray(slots, dtype=np.int64)
-        out = np.zeros(len(slots), dtype=bool)
-        real = slots >= 0
-        out[real] = library.frusta_meet_words(*region, slots[real])
-        return out
+        + n); VisibilityLibrary.frusta_meet_words): only then may the region's ratios
+        change with the move. A covered set lies in its frustum: a camera whose
+        frustum holds none of the region's voxels changes no bit :func:`region_ratios`
+        reads, whatever its other words."""
+        return bool(library.frusta_meet_words(*region, np.array([old, new])).any())
 
     def unmoved_ratios(self, key: Hashable, library: VisibilityLibrary, old: int,
                        region_indices: NDArray[np.int64], region_weights: NDArray[np.float64],
@@ -80,7 +71,7 @@ class LayoutCounts:
         without the camera in slot ``old`` (-1: the layout itself), computed once per
         ``key`` (which should name that camera: a library slot may change hands):
         exactly what :meth:`moved_ratios` gives for any new camera whose frustum holds
-        none of the region's voxels (:meth:`meeting`)."""
+        none of the region's voxels (:meth:`reaches`)."""
         if key not in self._unmoved:
             self._unmoved[key] = self.moved_ratios(
                 library, old, -1, region_indices, region_weights, pose_indices, min_cameras)

@@ -359,7 +359,7 @@ class LayoutEvaluator:
         old = int(slots[len(trials)]) if index < len(cameras) else -1
         # Per region, the trials whose frusta hold none of its voxels share one figure:
         # the base's without the old camera (or the base's, where that holds none).
-        meets_old = [old >= 0 and bool(counts.meeting(self.library, np.array([old]), bits)[0])
+        meets_old = [bool(self.library.frusta_meet_words(*bits, np.array([old]))[0])
                      for bits in self._region_bits]
         old_key = camera_key(cameras[index]) if index < len(cameras) else None
         columns = []
@@ -371,7 +371,7 @@ class LayoutEvaluator:
                     self._regions, self._region_bits, self._region_weights(pose_set),
                     meets_old):
                 region = (region_indices, weights, indices, min_cameras)
-                reaching = counts.meeting(self.library, news, bits)
+                reaching = self.library.frusta_meet_words(*bits, news)
                 ratios = np.empty((len(news), len(indices)))
                 if not reaching.all():
                     ratios[~reaching] = counts.unmoved_ratios(
