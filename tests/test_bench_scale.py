@@ -35,6 +35,33 @@ def test_the_table_lists_lines_by_length_then_the_2_cm_cell():
     assert "20.0 / 18.0 %" in lines[0]
 
 
+def test_each_line_is_compared_with_the_cell_of_its_own_command():
+    bench = load_tool("bench_scale")
+    times = dict(cpu_s=150.0, render_s=80.0)
+    rows = [row(1, 0.05, 100.0, command="a", **times),
+            row(1, 0.05, 50.0, command="b", **times),  # another run: another hour's speed
+            row(6, 0.05, 900.0, command="a", cpu_s=1200.0, render_s=720.0),
+            row(3, 0.05, 300.0, command="c", cpu_s=1.0, render_s=1.0),  # no cell of its own
+            row(1, 0.02, 1500.0, command="a", **times)]
+    text = bench.cell_ratios(rows)
+    assert "- 6 cells: wall 9.0x, CPU 8.0x, drawing depth images 9.0x the cell's;" in text
+    assert "3 cells" not in text and "1 cell" not in text
+    assert bench.cell_ratios([row(1, 0.05, 1.0), row(6, 0.05, 9.0)]) == ""  # not measured
+    table_row = next(line for line in bench.figures_table(rows).splitlines()
+                     if line.startswith("| 6 cells"))
+    assert "| 1200 s (720 s) |" in table_row
+
+
+def test_the_cpu_time_of_a_finished_child_is_counted(tmp_path):
+    import subprocess
+    import sys
+    bench = load_tool("bench_scale")
+    before = bench._children_cpu_s()
+    subprocess.run([sys.executable, "-c", "import time\nt = time.process_time()\n"
+                    "while time.process_time() - t < 0.3: pass"], check=True)
+    assert bench._children_cpu_s() - before >= 0.3
+
+
 def test_earlier_rows_join_the_table_with_their_command(tmp_path, monkeypatch):
     bench = load_tool("bench_scale")
     assert bench._command(["--cells", "1", "--keep", "/tmp/x", "--workers", "2"]) == \

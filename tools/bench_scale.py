@@ -63,12 +63,13 @@ def _tree_memory(process, pss: bool) -> tuple[int, int]:
 
 
 def run_optimize(scenario: Path, out: Path, voxel_size: float, flags: list[str]
-                 ) -> tuple[float, int, int]:
+                 ) -> tuple[float, int, int, float]:
     """Runs optimize; returns (wall time [s], peak RSS sum, peak PSS sum [bytes]; PSS
-    0 where psutil cannot read it)."""
+    0 where psutil cannot read it, CPU time [s]: user and system of it and its
+    workers)."""
     command = [sys.executable, "-m", "drake_occl.cli", "optimize", str(scenario), "--out",
                str(out), "--voxel-size", str(voxel_size), *flags]
-    started = time.perf_counter()
+    started, used = time.perf_counter(), _children_cpu_s()
     log = out.parent / f"{out.name}.log"
     with log.open("w") as stderr:
         child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr)
@@ -83,10 +84,17 @@ def run_optimize(scenario: Path, out: Path, voxel_size: float, flags: list[str]
     if child.wait() != 0:
         raise SystemExit(f"optimize failed on {scenario} (exit {child.returncode}):\n"
                          + log.read_text()[-2000:])
-    wall = time.perf_counter() - started
+    wall, cpu = time.perf_counter() - started, _children_cpu_s() - used
     if psutil is None:
         peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
-    return wall, peak, peak_pss
+    return wall, peak, peak_pss, cpu
+
+
+def _children_cpu_s() -> float:
+    """User and system seconds of this process's children and theirs, all waited for
+    so far (optimize waits for its workers)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def warm_up(folder: Path, workers: int) -> None:
@@ -103,7 +111,7 @@ def measure(cells: int, voxel_size: float, flags: list[str], folder: Path) -> di
     scenario = (CELL if cells == 1
                 else write_line(cells, folder / f"line_{cells}_{voxel_size:g}")[0])
     out = folder / f"run_{cells}_{voxel_size:g}"
-    wall, peak, peak_pss = run_optimize(scenario, out, voxel_size, flags)
+    wall, peak, peak_pss, cpu = run_optimize(scenario, out, voxel_size, flags)
     budgets = [line.split("budgets: ", 1)[1] for line in
                (out.parent / f"{out.name}.log").read_text().splitlines() if "budgets: " in line]
     pareto = json.loads((out / "pareto.json").read_text())
@@ -114,7 +122,9 @@ def measure(cells: int, voxel_size: float, flags: list[str], folder: Path) -> di
     return {"cells": cells, "cameras": pareto["cameras"], "voxel_size": voxel_size,
             "population": int(flags[flags.index("--population") + 1]),
             "generations": int(flags[flags.index("--generations") + 1]),
-            "wall_s": wall, "peak_rss_mb": peak / 2**20,
+            "wall_s": wall, "cpu_s": cpu,
+            "render_s": pareto["renders"].get("render_s", 0.0),
+            "peak_rss_mb": peak / 2**20,
             **({"peak_pss_mb": peak_pss / 2**20} if peak_pss else {}),
             "cameras_rendered": library["misses"],
             "renders": pareto["renders"]["renders"],
@@ -137,11 +147,13 @@ def growth_exponent(rows: list[dict], key: str = "wall_s") -> float | None:
 
 def figures_table(rows: list[dict]) -> str:
     body = table(
-        ["line", "voxels", "population x generations", "cameras", "wall", "cameras rendered",
+        ["line", "voxels", "population x generations", "cameras", "wall",
+         "CPU (drawing depth images)", "cameras rendered",
          "renders (reused)", "peak memory: RSS sum (PSS sum)", "library",
          "selected below manual"],
         [[f"{r['cells']} cell" + ("s" if r["cells"] > 1 else ""), f"{100 * r['voxel_size']:g} cm",
           f"{r['population']} x {r['generations']}", str(r["cameras"]), f"{r['wall_s']:.0f} s",
+          f"{r['cpu_s']:.0f} s ({r['render_s']:.0f} s)" if "cpu_s" in r else "not measured",
           f"{r['cameras_rendered']:,}",
           f"{r['renders']:,} ({r['renders_reused']:,})",
           f"{r['peak_rss_mb']:,.0f} MB" + (f" ({r['peak_pss_mb']:,.0f} MB)"
@@ -154,7 +166,27 @@ def figures_table(rows: list[dict]) -> str:
     if exponents[0][1] is not None:
         body += ("\nGrowth over the 5 cm lines (slope of log against log N): wall time "
                  f"N^{exponents[0][1]:.2f}, peak memory N^{exponents[1][1]:.2f}.\n")
-    return body
+    return body + cell_ratios(rows)
+
+
+def cell_ratios(rows: list[dict]) -> str:
+    """Each 5 cm line's wall time, CPU time and drawing time against the cell's of the
+    same command (a run's rows share the machine's speed of the hour): the CPU
+    ratio is what the wall ratio would be with every core busy in both runs, the
+    drawing ratio what the depth images alone ask for. Empty without such rows."""
+    lines = []
+    for row in rows:
+        cell = next((r for r in rows if r["cells"] == 1 and r["voxel_size"] == COARSE
+                     and r.get("command") == row.get("command") and "cpu_s" in r), None)
+        if row["cells"] == 1 or row["voxel_size"] != COARSE or cell is None or "cpu_s" not in row:
+            continue
+        lines.append(f"{row['cells']} cells: wall {row['wall_s'] / cell['wall_s']:.1f}x, "
+                     f"CPU {row['cpu_s'] / cell['cpu_s']:.1f}x, drawing depth images "
+                     f"{row['render_s'] / cell['render_s']:.1f}x the cell's")
+    if not lines:
+        return ""
+    return ("\nAgainst the cell in the same run (its cameras 1/N of the line's):\n\n"
+            + "".join(f"- {line};\n" for line in lines))
 
 
 def _command(argv: list[str]) -> str:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import time
 import typing
 from collections.abc import Callable, Iterable, Sequence
 from typing import TYPE_CHECKING, Any
@@ -107,6 +108,8 @@ class CameraVisibility:
         covered: (P, n) uint64, per pose the voxels it covers.
         renders_reused: how many of the P depth images were an earlier pose's (the
             bodies it can see where they were there), not rendered.
+        render_s: the seconds its depth images took to draw and pool (the
+            robots' posing included where its render came first after it).
     """
 
     words: int
@@ -114,16 +117,17 @@ class CameraVisibility:
     in_frustum: np.ndarray
     covered: np.ndarray
     renders_reused: int = 0
+    render_s: float = 0.0
 
     @classmethod
     def from_dense(cls, in_frustum: NDArray[np.uint64], covered: NDArray[np.uint64],
-                   renders_reused: int = 0) -> CameraVisibility:
+                   renders_reused: int = 0, render_s: float = 0.0) -> CameraVisibility:
         """The sets of whole bit sets ``in_frustum`` (words,) and ``covered`` (P,
         words) uint64, cut to the range of words where either has a bit."""
         touched = np.flatnonzero(in_frustum | np.bitwise_or.reduce(covered, axis=0))
         first, last = (int(touched[0]), int(touched[-1]) + 1) if len(touched) else (0, 0)
         return cls(in_frustum.size, first, in_frustum[first:last].copy(),
-                   np.ascontiguousarray(covered[:, first:last]), renders_reused)
+                   np.ascontiguousarray(covered[:, first:last]), renders_reused, render_s)
 
     @property
     def nbytes(self) -> int:
@@ -145,8 +149,9 @@ class VisibilityRenderer:
     can see has moved (FrustumBodies): a pose whose bodies inside its frustum are
     where they are in a pose rendered before takes that pose's image, exactly.
     ``renders`` and ``renders_reused`` count the depth images rendered and taken
-    over. One renderer per process; worker processes build their own from the
-    same scenario and positions.
+    over, ``render_s`` the seconds the rendered ones took to draw and pool. One
+    renderer per process; worker processes build their own from the same scenario
+    and positions.
     """
 
     def __init__(self, scenario: Scenario, poses: ArrayLike) -> None:
@@ -165,6 +170,7 @@ class VisibilityRenderer:
         self._bodies: dict[str, FrustumBodies] = {}
         self._culling: dict[str, RenderCulling] = {}  # sensor name -> its context's
         self.renders = self.renders_reused = 0
+        self.render_s = 0.0
         self.draw_still_once = True
         """False: every pose draws the still bodies in view too (the reference that
         tools/bench_optimize.py times drawing them once against)."""
@@ -238,17 +244,19 @@ class VisibilityRenderer:
         out: list[CameraVisibility | None] = [None] * len(cameras)
         order, size = render_order(cameras), self.chunk_cameras
         for chunk in (order[k:k + size] for k in range(0, len(order), size)):
-            thresholds = self._render_thresholds([cameras[i] for i in chunk],
-                                                 [X_WCs[i] for i in chunk],
-                                                 [inside[i] for i in chunk])
-            for i, images in zip(chunk, thresholds):
-                out[i] = self._pack(cameras[i], X_WCs[i], images)
+            thresholds, seconds = self._render_thresholds([cameras[i] for i in chunk],
+                                                          [X_WCs[i] for i in chunk],
+                                                          [inside[i] for i in chunk])
+            for i, images, render_s in zip(chunk, thresholds, seconds):
+                out[i] = self._pack(cameras[i], X_WCs[i], images, render_s)
         return typing.cast(list[CameraVisibility], out)
 
     def _render_thresholds(self, cameras: list[CameraPose], X_WCs: list[RigidTransform],
-                           inside: list[NDArray[np.bool_]]) -> list[list[Any]]:
+                           inside: list[NDArray[np.bool_]]
+                           ) -> tuple[list[list[Any]], list[float]]:
         """Per camera, per pose: the depth_thresholds of its pooled image, or the
-        index of the earlier pose whose image it shares (FrustumBodies).
+        index of the earlier pose whose image it shares (FrustumBodies); and per
+        camera the seconds its images took (:meth:`_draw`).
         ``inside``: per camera, FrustumBodies.inside of its X_WC, (P, B) bool.
 
         Where the bodies in view both stand still and move, the still ones are drawn
@@ -259,6 +267,7 @@ class VisibilityRenderer:
         firsts = [same_view_groups(self.bodies(camera.sensor).view_keys(X_WC, seen))
                   for camera, X_WC, seen in zip(cameras, X_WCs, inside)]
         images: list[list[Any]] = [[None] * len(self.poses) for _ in cameras]
+        seconds = [0.0] * len(cameras)
         by_sensor: dict[str | None, list[int]] = collections.defaultdict(list)
         for i, camera in enumerate(cameras):
             by_sensor[camera.sensor].append(i)
@@ -275,7 +284,7 @@ class VisibilityRenderer:
                 culling.show(seen)
             else:
                 if culling.changes(still) <= culling.changes(seen & ~still):
-                    stills = self._still_images(sensor, member_X_WCs, still)
+                    stills = self._still_images(sensor, member_X_WCs, still, members, seconds)
                 culling.show(seen & ~still, min_hidden_share=0.0)
             held: list[tuple[int, int, NDArray[np.float32]]] = []  # until the stills come
             for p, q in enumerate(self.poses):
@@ -285,8 +294,7 @@ class VisibilityRenderer:
                     if firsts[i][p] < p:  # the same image as pose firsts[i][p]
                         images[i][p] = int(firsts[i][p])
                         continue
-                    cell.set_camera_poses(context, [X_WCs[i]])
-                    pooled = model.pool(cell.render_depth(context, 0))
+                    pooled = self._draw(cell, context, X_WCs[i], i, seconds)
                     if split and stills is None:
                         held.append((k, p, pooled))
                         continue
@@ -294,16 +302,30 @@ class VisibilityRenderer:
                         np.minimum(pooled, stills[k], out=pooled)
                     images[i][p] = depth_thresholds(pooled, model, self.tolerance)
             if held:
-                stills = self._still_images(sensor, member_X_WCs, still)
+                stills = self._still_images(sensor, member_X_WCs, still, members, seconds)
                 for k, p, pooled in held:
                     np.minimum(pooled, stills[k], out=pooled)
                     images[members[k]][p] = depth_thresholds(pooled, model, self.tolerance)
-        return images
+        return images, seconds
+
+    @staticmethod
+    def _draw(cell: CellDiagram, context: Any, X_WC: RigidTransform, i: int,
+              seconds: list[float]) -> NDArray[np.float32]:
+        """The pooled depth image of ``cell``'s camera at X_WC, as posed and culled now;
+        adds the seconds it took (the robots' posing included, where this render is
+        the first after it) to ``seconds[i]``."""
+        started = time.perf_counter()
+        cell.set_camera_poses(context, [X_WC])
+        pooled = cell.camera_models[0].pool(cell.render_depth(context, 0))
+        seconds[i] += time.perf_counter() - started
+        return pooled
 
     def _still_images(self, sensor: str | None, X_WCs: list[RigidTransform],
-                      still: NDArray[np.bool_]) -> list[NDArray[np.float32]]:
+                      still: NDArray[np.bool_], members: list[int], seconds: list[float]
+                      ) -> list[NDArray[np.float32]]:
         """The pooled depth images of the bodies ``still`` (B,) bool, which stand still
-        in every pose, one per camera at X_WCs, rendered once; each pose's image of
+        in every pose, one per camera at X_WCs, rendered once (the seconds of camera
+        ``members[k]`` added to ``seconds``, as :meth:`_draw`); each pose's image of
         the moving bodies composes with these by a pixel-wise minimum. A depth image
         is the nearest surface per pixel, and min-pooling commutes with the minimum:
         the composed images equal those of all the bodies, bit for bit (but where a
@@ -312,16 +334,12 @@ class VisibilityRenderer:
         cell, context = self._cell_of(sensor)
         self.culling(sensor).show(still, min_hidden_share=0.0)
         cell.set_positions(context, self.poses[0])  # "still" is so in the poses only
-        images = []
-        for X_WC in X_WCs:
-            cell.set_camera_poses(context, [X_WC])
-            images.append(cell.camera_models[0].pool(cell.render_depth(context, 0)))
-        return images
+        return [self._draw(cell, context, X_WC, i, seconds) for X_WC, i in zip(X_WCs, members)]
 
-    def _pack(self, camera: CameraPose, X_WC: RigidTransform, thresholds: list[Any]
-              ) -> CameraVisibility:
+    def _pack(self, camera: CameraPose, X_WC: RigidTransform, thresholds: list[Any],
+              render_s: float = 0.0) -> CameraVisibility:
         """Packs the sets of one camera at X_WC from its per-pose thresholds
-        (_render_thresholds)."""
+        (_render_thresholds), its images drawn in ``render_s`` seconds."""
         model = self.model(camera.sensor)
         # Only the voxels of the frustum's x slab are projected (x is the slowest axis:
         # they run from index ``start``); in a line, a fifth of the grid.
@@ -345,7 +363,8 @@ class VisibilityRenderer:
                 _pack_covered(visible, pixels, depths, image, covered[p])
         self.renders += len(self.poses) - reused
         self.renders_reused += reused
-        return CameraVisibility.from_dense(in_frustum, covered, reused)
+        self.render_s += render_s
+        return CameraVisibility.from_dense(in_frustum, covered, reused, render_s)
 
 
 def chunk_cameras(words: int, poses: int) -> int:

@@ -2,6 +2,7 @@
 
 import dataclasses
 import re
+import time
 from pathlib import Path
 
 import numpy as np
@@ -284,12 +285,18 @@ def test_cameras_rendered_together_pose_by_pose_equal_algorithm_1(default_cell):
     cameras = layout_from_vector(evaluator.scenario.placement, np.array(
         [0.0, 0.0, 90, 45, 4.0, 3.35, 30, -135, 2.0, 0.0, 45, 90])).cameras
     cameras[2] = dataclasses.replace(cameras[2], sensor="d435")  # a second sensor's diagram
-    before = renderer.renders, renderer.renders_reused
+    before = renderer.renders, renderer.renders_reused, renderer.render_s
+    started = time.perf_counter()
     visibilities = renderer.compute_many(cameras)
+    elapsed = time.perf_counter() - started
     reused = sum(v.renders_reused for v in visibilities)
     assert reused >= 3  # the corner camera shares images between poses
     assert renderer.renders_reused - before[1] == reused
     assert renderer.renders - before[0] == 3 * len(renderer.poses) - reused
+    # Each camera's drawing time is its own, counted once: a part of the call's.
+    drawing = [v.render_s for v in visibilities]
+    assert min(drawing) > 0 and sum(drawing) < elapsed
+    assert renderer.render_s - before[2] == pytest.approx(sum(drawing))
     for camera, visibility in zip(cameras, visibilities):
         X_WC = camera_transform(camera)
         for p in range(0, len(renderer.poses), 4):

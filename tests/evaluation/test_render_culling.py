@@ -83,7 +83,7 @@ def test_still_bodies_rendered_once_compose_with_each_pose_into_the_full_image(l
     still = seen & renderer.bodies().static
     assert still.any() and (seen & ~still).any()
     full = [renderer.depth(X_WC, q) for q in renderer.poses]  # every body, pooled
-    stills = renderer._still_images(None, [X_WC], still)
+    stills = renderer._still_images(None, [X_WC], still, [0], [0.0])
     assert (renderer.culling().shown == still).all()
     renderer.culling().show(seen & ~still, min_hidden_share=0.0)  # the moving ones only
     cell, context, model = renderer.cell, renderer.context, renderer.model()

@@ -89,5 +89,8 @@ def test_a_lines_library_rendered_on_a_dask_cluster_gives_the_in_process_front(t
     assert [(s["layout"], s["uncovered_pct"]) for s in there["solutions"]] == \
         [(s["layout"], s["uncovered_pct"]) for s in here["solutions"]]
     assert here["cameras"] == 8 and here["visibility_library"]["misses"] >= 10
-    # The workers reuse the same renders as this process, and report them.
-    assert there["renders"] == here["renders"]
+    # The workers reuse the same renders as this process, and report them, with the
+    # seconds they spent drawing.
+    counts = ("renders", "renders_reused")
+    assert [there["renders"][k] for k in counts] == [here["renders"][k] for k in counts]
+    assert there["renders"]["render_s"] > 0 and here["renders"]["render_s"] > 0
