@@ -37,16 +37,21 @@ def test_the_table_lists_lines_by_length_then_the_2_cm_cell():
 
 def test_each_line_is_compared_with_the_cell_of_its_own_command():
     bench = load_tool("bench_scale")
-    times = dict(cpu_s=150.0, render_s=80.0)
+    times = dict(cpu_s=150.0, render_s=80.0, geometries_drawn=2100 * 20)
     rows = [row(1, 0.05, 100.0, command="a", **times),
             row(1, 0.05, 50.0, command="b", **times),  # another run: another hour's speed
-            row(6, 0.05, 900.0, command="a", cpu_s=1200.0, render_s=720.0),
+            row(6, 0.05, 900.0, command="a", cpu_s=1200.0, render_s=720.0,
+                geometries_drawn=12600 * 30),
             row(3, 0.05, 300.0, command="c", cpu_s=1.0, render_s=1.0),  # no cell of its own
             row(1, 0.02, 1500.0, command="a", **times)]
     text = bench.cell_ratios(rows)
-    assert "- 6 cells: wall 9.0x, CPU 8.0x, drawing depth images 9.0x the cell's;" in text
+    assert ("- 6 cells: wall 9.0x, CPU 8.0x, drawing depth images 9.0x the cell's "
+            "(57.1 ms and 30 geometries an image against 38.1 and 20);") in text
     assert "3 cells" not in text and "1 cell" not in text
     assert bench.cell_ratios([row(1, 0.05, 1.0), row(6, 0.05, 9.0)]) == ""  # not measured
+    undrawn = dict(cpu_s=1.0, render_s=1.0)  # rows from before geometries were counted
+    assert "(0.2 ms an image against 0.5);" in bench.cell_ratios(
+        [row(1, 0.05, 1.0, **undrawn), row(2, 0.05, 2.0, **undrawn)])
     table_row = next(line for line in bench.figures_table(rows).splitlines()
                      if line.startswith("| 6 cells"))
     assert "| 1200 s (720 s) |" in table_row

@@ -123,7 +123,8 @@ def measure(cells: int, voxel_size: float, flags: list[str], folder: Path) -> di
             "population": int(flags[flags.index("--population") + 1]),
             "generations": int(flags[flags.index("--generations") + 1]),
             "wall_s": wall, "cpu_s": cpu,
-            "render_s": pareto["renders"].get("render_s", 0.0),
+            "render_s": pareto["renders"]["render_s"],
+            "geometries_drawn": pareto["renders"]["geometries_drawn"],
             "peak_rss_mb": peak / 2**20,
             **({"peak_pss_mb": peak_pss / 2**20} if peak_pss else {}),
             "cameras_rendered": library["misses"],
@@ -180,9 +181,14 @@ def cell_ratios(rows: list[dict]) -> str:
                      and r.get("command") == row.get("command") and "cpu_s" in r), None)
         if row["cells"] == 1 or row["voxel_size"] != COARSE or cell is None or "cpu_s" not in row:
             continue
+        ms = [1e3 * r["render_s"] / max(1, r["renders"]) for r in (row, cell)]
+        drawn = [r.get("geometries_drawn", 0) / max(1, r["renders"]) for r in (row, cell)]
         lines.append(f"{row['cells']} cells: wall {row['wall_s'] / cell['wall_s']:.1f}x, "
                      f"CPU {row['cpu_s'] / cell['cpu_s']:.1f}x, drawing depth images "
-                     f"{row['render_s'] / cell['render_s']:.1f}x the cell's")
+                     f"{row['render_s'] / cell['render_s']:.1f}x the cell's ({ms[0]:.1f} ms"
+                     + (f" and {drawn[0]:.0f} geometries" if all(drawn) else "")
+                     + f" an image against {ms[1]:.1f}"
+                     + (f" and {drawn[1]:.0f}" if all(drawn) else "") + ")")
     if not lines:
         return ""
     return ("\nAgainst the cell in the same run (its cameras 1/N of the line's):\n\n"

@@ -90,6 +90,15 @@ def camera_key(camera: CameraPose) -> CameraKey:
             camera.sensor or "")
 
 
+@dataclasses.dataclass
+class DrawCost:
+    """What one camera's depth images cost to draw: ``seconds`` drawing and pooling
+    them, ``geometries`` the perception geometries they drew, summed over them."""
+
+    seconds: float = 0.0
+    geometries: int = 0
+
+
 @dataclasses.dataclass(frozen=True)
 class CameraVisibility:
     """One camera's Algorithm 1 sets on a run's P poses, over the words its frustum
@@ -110,6 +119,8 @@ class CameraVisibility:
             bodies it can see where they were there), not rendered.
         render_s: the seconds its depth images took to draw and pool (the
             robots' posing included where its render came first after it).
+        geometries_drawn: the perception geometries those renders drew, summed
+            (what the camera sees costs: VTK draws each geometry in view).
     """
 
     words: int
@@ -118,16 +129,20 @@ class CameraVisibility:
     covered: np.ndarray
     renders_reused: int = 0
     render_s: float = 0.0
+    geometries_drawn: int = 0
 
     @classmethod
     def from_dense(cls, in_frustum: NDArray[np.uint64], covered: NDArray[np.uint64],
-                   renders_reused: int = 0, render_s: float = 0.0) -> CameraVisibility:
+                   renders_reused: int = 0, cost: DrawCost | None = None) -> CameraVisibility:
         """The sets of whole bit sets ``in_frustum`` (words,) and ``covered`` (P,
-        words) uint64, cut to the range of words where either has a bit."""
+        words) uint64, cut to the range of words where either has a bit; their
+        images drawn at ``cost``."""
+        cost = cost or DrawCost()
         touched = np.flatnonzero(in_frustum | np.bitwise_or.reduce(covered, axis=0))
         first, last = (int(touched[0]), int(touched[-1]) + 1) if len(touched) else (0, 0)
         return cls(in_frustum.size, first, in_frustum[first:last].copy(),
-                   np.ascontiguousarray(covered[:, first:last]), renders_reused, render_s)
+                   np.ascontiguousarray(covered[:, first:last]), renders_reused,
+                   cost.seconds, cost.geometries)
 
     @property
     def nbytes(self) -> int:
@@ -149,7 +164,7 @@ class VisibilityRenderer:
     can see has moved (FrustumBodies): a pose whose bodies inside its frustum are
     where they are in a pose rendered before takes that pose's image, exactly.
     ``renders`` and ``renders_reused`` count the depth images rendered and taken
-    over, ``render_s`` the seconds the rendered ones took to draw and pool. One
+    over (each CameraVisibility has what its images cost to draw, DrawCost). One
     renderer per process; worker processes build their own from the same scenario
     and positions.
     """
@@ -170,7 +185,6 @@ class VisibilityRenderer:
         self._bodies: dict[str, FrustumBodies] = {}
         self._culling: dict[str, RenderCulling] = {}  # sensor name -> its context's
         self.renders = self.renders_reused = 0
-        self.render_s = 0.0
         self.draw_still_once = True
         """False: every pose draws the still bodies in view too (the reference that
         tools/bench_optimize.py times drawing them once against)."""
@@ -244,19 +258,19 @@ class VisibilityRenderer:
         out: list[CameraVisibility | None] = [None] * len(cameras)
         order, size = render_order(cameras), self.chunk_cameras
         for chunk in (order[k:k + size] for k in range(0, len(order), size)):
-            thresholds, seconds = self._render_thresholds([cameras[i] for i in chunk],
-                                                          [X_WCs[i] for i in chunk],
-                                                          [inside[i] for i in chunk])
-            for i, images, render_s in zip(chunk, thresholds, seconds):
-                out[i] = self._pack(cameras[i], X_WCs[i], images, render_s)
+            thresholds, costs = self._render_thresholds([cameras[i] for i in chunk],
+                                                        [X_WCs[i] for i in chunk],
+                                                        [inside[i] for i in chunk])
+            for i, images, cost in zip(chunk, thresholds, costs):
+                out[i] = self._pack(cameras[i], X_WCs[i], images, cost)
         return typing.cast(list[CameraVisibility], out)
 
     def _render_thresholds(self, cameras: list[CameraPose], X_WCs: list[RigidTransform],
                            inside: list[NDArray[np.bool_]]
-                           ) -> tuple[list[list[Any]], list[float]]:
+                           ) -> tuple[list[list[Any]], list[DrawCost]]:
         """Per camera, per pose: the depth_thresholds of its pooled image, or the
         index of the earlier pose whose image it shares (FrustumBodies); and per
-        camera the seconds its images took (:meth:`_draw`).
+        camera what its images cost to draw (:meth:`_draw`).
         ``inside``: per camera, FrustumBodies.inside of its X_WC, (P, B) bool.
 
         Where the bodies in view both stand still and move, the still ones are drawn
@@ -267,7 +281,7 @@ class VisibilityRenderer:
         firsts = [same_view_groups(self.bodies(camera.sensor).view_keys(X_WC, seen))
                   for camera, X_WC, seen in zip(cameras, X_WCs, inside)]
         images: list[list[Any]] = [[None] * len(self.poses) for _ in cameras]
-        seconds = [0.0] * len(cameras)
+        costs = [DrawCost() for _ in cameras]
         by_sensor: dict[str | None, list[int]] = collections.defaultdict(list)
         for i, camera in enumerate(cameras):
             by_sensor[camera.sensor].append(i)
@@ -284,7 +298,8 @@ class VisibilityRenderer:
                 culling.show(seen)
             else:
                 if culling.changes(still) <= culling.changes(seen & ~still):
-                    stills = self._still_images(sensor, member_X_WCs, still, members, seconds)
+                    stills = self._still_images(sensor, member_X_WCs, still,
+                                                [costs[i] for i in members])
                 culling.show(seen & ~still, min_hidden_share=0.0)
             held: list[tuple[int, int, NDArray[np.float32]]] = []  # until the stills come
             for p, q in enumerate(self.poses):
@@ -294,7 +309,7 @@ class VisibilityRenderer:
                     if firsts[i][p] < p:  # the same image as pose firsts[i][p]
                         images[i][p] = int(firsts[i][p])
                         continue
-                    pooled = self._draw(cell, context, X_WCs[i], i, seconds)
+                    pooled = self._draw(sensor, X_WCs[i], costs[i])
                     if split and stills is None:
                         held.append((k, p, pooled))
                         continue
@@ -302,30 +317,32 @@ class VisibilityRenderer:
                         np.minimum(pooled, stills[k], out=pooled)
                     images[i][p] = depth_thresholds(pooled, model, self.tolerance)
             if held:
-                stills = self._still_images(sensor, member_X_WCs, still, members, seconds)
+                stills = self._still_images(sensor, member_X_WCs, still,
+                                            [costs[i] for i in members])
                 for k, p, pooled in held:
                     np.minimum(pooled, stills[k], out=pooled)
                     images[members[k]][p] = depth_thresholds(pooled, model, self.tolerance)
-        return images, seconds
+        return images, costs
 
-    @staticmethod
-    def _draw(cell: CellDiagram, context: Any, X_WC: RigidTransform, i: int,
-              seconds: list[float]) -> NDArray[np.float32]:
-        """The pooled depth image of ``cell``'s camera at X_WC, as posed and culled now;
-        adds the seconds it took (the robots' posing included, where this render is
-        the first after it) to ``seconds[i]``."""
+    def _draw(self, sensor: str | None, X_WC: RigidTransform, cost: DrawCost
+              ) -> NDArray[np.float32]:
+        """The pooled depth image of the camera of ``sensor`` at X_WC, as posed and
+        culled now; adds to ``cost`` the seconds it took (the robots' posing
+        included, where this render is the first after it) and the geometries drawn."""
+        cell, context = self._cell_of(sensor)
         started = time.perf_counter()
         cell.set_camera_poses(context, [X_WC])
         pooled = cell.camera_models[0].pool(cell.render_depth(context, 0))
-        seconds[i] += time.perf_counter() - started
+        cost.seconds += time.perf_counter() - started
+        cost.geometries += self.culling(sensor).shown_geometries
         return pooled
 
     def _still_images(self, sensor: str | None, X_WCs: list[RigidTransform],
-                      still: NDArray[np.bool_], members: list[int], seconds: list[float]
+                      still: NDArray[np.bool_], costs: list[DrawCost]
                       ) -> list[NDArray[np.float32]]:
         """The pooled depth images of the bodies ``still`` (B,) bool, which stand still
-        in every pose, one per camera at X_WCs, rendered once (the seconds of camera
-        ``members[k]`` added to ``seconds``, as :meth:`_draw`); each pose's image of
+        in every pose, one per camera at X_WCs, rendered once (each one's added to
+        its ``costs``, as :meth:`_draw`); each pose's image of
         the moving bodies composes with these by a pixel-wise minimum. A depth image
         is the nearest surface per pixel, and min-pooling commutes with the minimum:
         the composed images equal those of all the bodies, bit for bit (but where a
@@ -334,12 +351,12 @@ class VisibilityRenderer:
         cell, context = self._cell_of(sensor)
         self.culling(sensor).show(still, min_hidden_share=0.0)
         cell.set_positions(context, self.poses[0])  # "still" is so in the poses only
-        return [self._draw(cell, context, X_WC, i, seconds) for X_WC, i in zip(X_WCs, members)]
+        return [self._draw(sensor, X_WC, cost) for X_WC, cost in zip(X_WCs, costs)]
 
     def _pack(self, camera: CameraPose, X_WC: RigidTransform, thresholds: list[Any],
-              render_s: float = 0.0) -> CameraVisibility:
+              cost: DrawCost) -> CameraVisibility:
         """Packs the sets of one camera at X_WC from its per-pose thresholds
-        (_render_thresholds), its images drawn in ``render_s`` seconds."""
+        (_render_thresholds), its images drawn at ``cost``."""
         model = self.model(camera.sensor)
         # Only the voxels of the frustum's x slab are projected (x is the slowest axis:
         # they run from index ``start``); in a line, a fifth of the grid.
@@ -363,8 +380,7 @@ class VisibilityRenderer:
                 _pack_covered(visible, pixels, depths, image, covered[p])
         self.renders += len(self.poses) - reused
         self.renders_reused += reused
-        self.render_s += render_s
-        return CameraVisibility.from_dense(in_frustum, covered, reused, render_s)
+        return CameraVisibility.from_dense(in_frustum, covered, reused, cost)
 
 
 def chunk_cameras(words: int, poses: int) -> int:

@@ -187,6 +187,7 @@ class LayoutEvaluator:
         self.library = VisibilityLibrary(self._compute, max_bytes)
         self.renders = self.renders_reused = 0  # depth images, see render_counts
         self.render_s = 0.0
+        self.geometries_drawn = 0
 
     def _compute(self, cameras: Sequence[CameraPose]) -> Iterator[CameraVisibility]:
         """Computes visibilities here (a render chunk at a time) or with
@@ -209,15 +210,17 @@ class LayoutEvaluator:
             self.renders_reused += visibility.renders_reused
             self.renders += len(self.pose_list) - visibility.renders_reused
             self.render_s += visibility.render_s
+            self.geometries_drawn += visibility.geometries_drawn
             yield visibility
 
     def render_counts(self) -> dict[str, int | float]:
         """Depth images rendered and reused (a pose whose bodies in a camera's frustum
         are where an earlier pose has them takes that pose's image) so far, here or
-        in workers, and the seconds the rendered ones took to draw and pool, summed
-        over the processes: {"renders": ..., "renders_reused": ..., "render_s": ...}."""
+        in workers, and the seconds the rendered ones took to draw and pool and the
+        perception geometries they drew, summed over the processes: {"renders": ...,
+        "renders_reused": ..., "render_s": ..., "geometries_drawn": ...}."""
         return {"renders": self.renders, "renders_reused": self.renders_reused,
-                "render_s": self.render_s}
+                "render_s": self.render_s, "geometries_drawn": self.geometries_drawn}
 
     def compute_with(self, compute_many: ComputeMany | None) -> None:
         """Computes missing camera visibilities with ``compute_many`` (workers that

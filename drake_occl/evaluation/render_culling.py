@@ -53,6 +53,11 @@ class RenderCulling:
         self.shown = np.ones(len(body_indices), dtype=bool)
         """(B,) bool: the bodies whose geometry the renderer draws now."""
 
+    @property
+    def shown_geometries(self) -> int:
+        """The perception geometries the renderer draws now."""
+        return int(self._sizes[self.shown].sum())
+
     def changes(self, wanted: NDArray[np.bool_]) -> int:
         """The geometries whose role :meth:`show` of exactly ``wanted`` (B,) bool
         would take or give back."""

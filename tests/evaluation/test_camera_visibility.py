@@ -285,7 +285,7 @@ def test_cameras_rendered_together_pose_by_pose_equal_algorithm_1(default_cell):
     cameras = layout_from_vector(evaluator.scenario.placement, np.array(
         [0.0, 0.0, 90, 45, 4.0, 3.35, 30, -135, 2.0, 0.0, 45, 90])).cameras
     cameras[2] = dataclasses.replace(cameras[2], sensor="d435")  # a second sensor's diagram
-    before = renderer.renders, renderer.renders_reused, renderer.render_s
+    before = renderer.renders, renderer.renders_reused
     started = time.perf_counter()
     visibilities = renderer.compute_many(cameras)
     elapsed = time.perf_counter() - started
@@ -293,10 +293,14 @@ def test_cameras_rendered_together_pose_by_pose_equal_algorithm_1(default_cell):
     assert reused >= 3  # the corner camera shares images between poses
     assert renderer.renders_reused - before[1] == reused
     assert renderer.renders - before[0] == 3 * len(renderer.poses) - reused
-    # Each camera's drawing time is its own, counted once: a part of the call's.
-    drawing = [v.render_s for v in visibilities]
-    assert min(drawing) > 0 and sum(drawing) < elapsed
-    assert renderer.render_s - before[2] == pytest.approx(sum(drawing))
+    # Each camera's drawing time is its own, counted once: a part of the call's; it
+    # drew at least one geometry per image rendered, at most every geometry of the cell.
+    assert min(v.render_s for v in visibilities) > 0
+    assert sum(v.render_s for v in visibilities) < elapsed
+    renderer.culling().show()
+    every = renderer.culling().shown_geometries  # an image draws at most all of them
+    for v in visibilities:  # the still bodies' image comes once, on top of the poses'
+        assert 0 < v.geometries_drawn <= (len(renderer.poses) - v.renders_reused + 1) * every
     for camera, visibility in zip(cameras, visibilities):
         X_WC = camera_transform(camera)
         for p in range(0, len(renderer.poses), 4):

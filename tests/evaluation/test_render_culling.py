@@ -5,7 +5,7 @@ import pytest
 
 from drake_occl.config.layout import CameraPose, camera_transform
 from drake_occl.config.scenario import load_scenario
-from drake_occl.evaluation.camera_visibility import render_order, unpack
+from drake_occl.evaluation.camera_visibility import DrawCost, render_order, unpack
 from drake_occl.evaluation.layout_evaluator import LayoutEvaluator
 from drake_occl.perception.occlusion_kernel import COVERED
 from tests.cells import load_tool
@@ -83,7 +83,7 @@ def test_still_bodies_rendered_once_compose_with_each_pose_into_the_full_image(l
     still = seen & renderer.bodies().static
     assert still.any() and (seen & ~still).any()
     full = [renderer.depth(X_WC, q) for q in renderer.poses]  # every body, pooled
-    stills = renderer._still_images(None, [X_WC], still, [0], [0.0])
+    stills = renderer._still_images(None, [X_WC], still, [DrawCost()])
     assert (renderer.culling().shown == still).all()
     renderer.culling().show(seen & ~still, min_hidden_share=0.0)  # the moving ones only
     cell, context, model = renderer.cell, renderer.context, renderer.model()
