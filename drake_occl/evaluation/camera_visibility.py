@@ -93,7 +93,8 @@ def camera_key(camera: CameraPose) -> CameraKey:
 @dataclasses.dataclass
 class DrawCost:
     """What one camera's depth images cost to draw: ``seconds`` drawing and pooling
-    them, ``geometries`` the perception geometries they drew, summed over them."""
+    them, ``geometries`` the perception geometries the renderer held for them (not
+    culled: RenderCulling), summed over them."""
 
     seconds: float = 0.0
     geometries: int = 0
@@ -119,8 +120,8 @@ class CameraVisibility:
             bodies it can see where they were there), not rendered.
         render_s: the seconds its depth images took to draw and pool (the
             robots' posing included where its render came first after it).
-        geometries_drawn: the perception geometries those renders drew, summed
-            (what the camera sees costs: VTK draws each geometry in view).
+        geometries_drawn: the perception geometries the renderer held for those
+            renders, summed (what the camera sees costs: VTK draws each one in view).
     """
 
     words: int
@@ -328,7 +329,7 @@ class VisibilityRenderer:
               ) -> NDArray[np.float32]:
         """The pooled depth image of the camera of ``sensor`` at X_WC, as posed and
         culled now; adds to ``cost`` the seconds it took (the robots' posing
-        included, where this render is the first after it) and the geometries drawn."""
+        included, where this render is the first after it) and the geometries held."""
         cell, context = self._cell_of(sensor)
         started = time.perf_counter()
         cell.set_camera_poses(context, [X_WC])

@@ -217,7 +217,8 @@ class LayoutEvaluator:
         """Depth images rendered and reused (a pose whose bodies in a camera's frustum
         are where an earlier pose has them takes that pose's image) so far, here or
         in workers, and the seconds the rendered ones took to draw and pool and the
-        perception geometries they drew, summed over the processes: {"renders": ...,
+        perception geometries the renderer held for them (DrawCost), summed over the
+        processes: {"renders": ...,
         "renders_reused": ..., "render_s": ..., "geometries_drawn": ...}."""
         return {"renders": self.renders, "renders_reused": self.renders_reused,
                 "render_s": self.render_s, "geometries_drawn": self.geometries_drawn}
