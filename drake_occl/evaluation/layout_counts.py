@@ -54,16 +54,6 @@ class LayoutCounts:
                       self.levels, self.counts)
         self._unmoved: dict[Hashable, NDArray[np.float64]] = {}
 
-    def reaches(self, library: VisibilityLibrary, old: int, new: int,
-                region: tuple[int, NDArray[np.uint64]]) -> bool:
-        """Whether the frustum of slot ``old`` or ``new`` (-1: none) holds a voxel of
-        ``region`` (first word, (n,) uint64 its voxels' bits over words [first, first
-        + n); VisibilityLibrary.frusta_meet_words): only then may the region's ratios
-        change with the move. A covered set lies in its frustum: a camera whose
-        frustum holds none of the region's voxels changes no bit :func:`region_ratios`
-        reads, whatever its other words."""
-        return bool(library.frusta_meet_words(*region, np.array([old, new])).any())
-
     def unmoved_ratios(self, key: Hashable, library: VisibilityLibrary, old: int,
                        region_indices: NDArray[np.int64], region_weights: NDArray[np.float64],
                        pose_indices: PoseIndices, min_cameras: int = 1) -> NDArray[np.float64]:
@@ -71,7 +61,9 @@ class LayoutCounts:
         without the camera in slot ``old`` (-1: the layout itself), computed once per
         ``key`` (which should name that camera: a library slot may change hands):
         exactly what :meth:`moved_ratios` gives for any new camera whose frustum holds
-        none of the region's voxels (:meth:`reaches`)."""
+        none of the region's voxels (VisibilityLibrary.frusta_meet_words of its
+        region_bits). A covered set lies in its frustum: such a camera changes no bit
+        :func:`region_ratios` reads, whatever its other words."""
         if key not in self._unmoved:
             self._unmoved[key] = self.moved_ratios(
                 library, old, -1, region_indices, region_weights, pose_indices, min_cameras)

@@ -367,19 +367,19 @@ class LayoutEvaluator:
         old = int(slots[len(trials)]) if index < len(cameras) else -1
         # Per region, the trials whose frusta hold none of its voxels share one figure:
         # the base's without the old camera (or the base's, where that holds none).
-        meets_old = [bool(self.library.frusta_meet_words(*bits, np.array([old]))[0])
-                     for bits in self._region_bits]
+        # Which frusta hold one is the same in every pose set.
+        reaches = [(self.library.frusta_meet_words(*bits, news),
+                    bool(self.library.frusta_meet_words(*bits, np.array([old]))[0]))
+                   for bits in self._region_bits]
         old_key = camera_key(cameras[index]) if index < len(cameras) else None
         columns = []
         for pose_set in self.pose_sets(names):
             indices = pose_set.indices
             columns.append(counts.moved_volumes_many(self.library, old, news, self.weights,
                                                      indices))
-            for (name, region_indices, _, min_cameras), bits, weights, with_old in zip(
-                    self._regions, self._region_bits, self._region_weights(pose_set),
-                    meets_old):
+            for (name, region_indices, _, min_cameras), weights, (reaching, with_old) in zip(
+                    self._regions, self._region_weights(pose_set), reaches):
                 region = (region_indices, weights, indices, min_cameras)
-                reaching = self.library.frusta_meet_words(*bits, news)
                 ratios = np.empty((len(news), len(indices)))
                 if not reaching.all():
                     ratios[~reaching] = counts.unmoved_ratios(

@@ -26,6 +26,13 @@ ROOT = Path(__file__).parents[2]
 POSES = 3
 
 
+def reaches(library, old, new, region):
+    """Whether the frustum of slot ``old`` or ``new`` (-1: none) holds a voxel of
+    ``region`` (R,) int64, as LayoutEvaluator.moved_pose_figures tests a move: only
+    then may the region's ratios change."""
+    return bool(library.frusta_meet_words(*region_bits(region), np.array([old, new])).any())
+
+
 def random_library(grid, cameras, rng):
     """A library of ``cameras`` random cameras in slots 0, 1, ...: each over a random
     range of words, with random in-frustum and covered bits there."""
@@ -124,7 +131,7 @@ def test_a_move_between_blocks_far_apart_counts_only_their_words():
     gap = np.arange(64 * 10, 64 * 20)  # words 10-19: neither block's
     under_new = np.arange(64 * (words - 6), 64 * (words - 4))
     for region, reached in ((gap, False), (under_new, True)):
-        assert counts.reaches(library, 0, 1, region_bits(region)) == reached
+        assert reaches(library, 0, 1, region) == reached
         region_weights = np.full((POSES, region.size), 1e-6)
         moved = region_ratios(library, np.array([1, 2]), region, region_weights, poses)
         assert np.array_equal(counts.moved_ratios(library, 0, 1, region, region_weights,
@@ -167,13 +174,13 @@ def test_a_frustum_that_holds_no_region_voxel_leaves_its_ratios_even_across_its_
     poses = np.arange(POSES)
     # The region: 84 of the 512 voxels of words 8-15, which both blocks cover.
     with_regions = LayoutCounts(library, np.array([0, 2]), 2, POSES, words)
-    assert not with_regions.reaches(library, 0, 1, region_bits(region))
+    assert not reaches(library, 0, 1, region)
     moved = region_ratios(library, np.array([1, 2]), region, region_weights, poses)
     assert np.array_equal(with_regions.unmoved_ratios("r", library, 0, region, region_weights,
                                                       poses), moved)
-    assert with_regions.reaches(library, 0, 3, region_bits(region))
-    assert with_regions.reaches(library, 3, -1, region_bits(region))
-    assert not with_regions.reaches(library, -1, 1, region_bits(region))
+    assert reaches(library, 0, 3, region)
+    assert reaches(library, 3, -1, region)
+    assert not reaches(library, -1, 1, region)
     # The old camera holds a region voxel, the new one none: the base's ratios without
     # the old camera, whatever the new one covers elsewhere.
     with_three = LayoutCounts(library, np.array([3, 2]), 2, POSES, words)
