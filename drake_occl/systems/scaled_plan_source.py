@@ -26,7 +26,7 @@ import dataclasses
 
 import numpy as np
 from numpy.typing import NDArray
-from pydrake.common.value import Value
+from pydrake.common.value import AbstractValue, Value
 from pydrake.geometry import SceneGraphInspector
 from pydrake.systems.framework import (
     BasicVector,
@@ -35,6 +35,7 @@ from pydrake.systems.framework import (
     InputPort,
     LeafSystem,
     OutputPort,
+    ValueProducer,
 )
 
 from drake_occl.assets.poses import position_indices
@@ -168,10 +169,16 @@ class ScaledPlanSource(LeafSystem):
         self._scale_port = self.DeclareVectorInputPort("speed_scale", n)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._read_scale)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._step, self._step, self._advance)
-        on_clocks = {self.time_ticket(), self.discrete_state_ticket(self._state)}
+        # The three outputs read the clocks: computed once per context time and state.
+        self._clocks = self.DeclareCacheEntry(
+            "plan clocks", ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros(n)),
+                calc=lambda context, value: value.set_value(self._calc_clocks(context))),
+            {self.time_ticket(), self.discrete_state_ticket(self._state)})
+        on_clocks = {self._clocks.ticket()}
         self._positions_port = self.DeclareVectorOutputPort(
             "positions", trajectory.plant.num_positions(), self._calc_positions,
-            prerequisites_of_calc=on_clocks)
+            prerequisites_of_calc={self.time_ticket(), *on_clocks})
         self._speed_port = self.DeclareVectorOutputPort(
             "nominal_speed", n, self._calc_nominal_speed, prerequisites_of_calc=on_clocks)
         self._clock_port = self.DeclareVectorOutputPort(
@@ -216,7 +223,11 @@ class ScaledPlanSource(LeafSystem):
         return self._runs_port
 
     def clocks(self, context: Context) -> NDArray[np.float64]:
-        """(len(robots),) float64: each robot's plan clock at the context's time [s]."""
+        """(len(robots),) float64: each robot's plan clock at the context's time [s]
+        (cached)."""
+        return self._clocks.Eval(context)
+
+    def _calc_clocks(self, context: Context) -> NDArray[np.float64]:
         n, held = len(self._robots), context.get_discrete_state(self._state).value()
         dt = max(0.0, context.get_time() - held[-1])
         return np.array([advance_clock(held[i], held[-1], dt, held[n + i], m.starts, m.ends)[0]

@@ -104,3 +104,16 @@ def test_the_nominal_speed_is_the_paths_and_the_runs_end_at_the_scaled_times(sta
         context.SetDiscreteState(np.array([clock, 0.0, context.get_time()]))
         assert source.nominal_speed_output_port().Eval(context)[0] == pytest.approx(speed)
     assert planned.min() > 0.1 and first > 0.1
+
+
+def test_the_three_outputs_compute_the_clocks_once_per_time(station):
+    source, context = run(station, 0.5, 3.3)
+    calls = []
+    calc = source._calc_clocks
+    source._calc_clocks = lambda context: calls.append(context.get_time()) or calc(context)
+    context.SetTime(3.4)  # between two steps: the clocks advance with the held scale
+    for port in (source.positions_output_port(), source.nominal_speed_output_port(),
+                 source.plan_clock_output_port()):
+        port.Eval(context)
+    assert calls == [3.4]
+    assert source.plan_clock_output_port().Eval(context) == pytest.approx([1.95])  # 1.9 + 0.1 / 2
