@@ -160,8 +160,8 @@ class ScaledPlanSource(LeafSystem):
         self._step = float(step)
         moving = {m.robot for m in trajectory.motions}
         self._robots = tuple(r for r in trajectory.robots if r in moving)
-        self._motions = [_RobotMotions(trajectory, r, RobotPoints(trajectory.plant, inspector, r))
-                         for r in self._robots]
+        self._points = {r: RobotPoints(trajectory.plant, inspector, r) for r in self._robots}
+        self._motions = [_RobotMotions(trajectory, r, self._points[r]) for r in self._robots]
         n = len(self._robots)
         # [clocks (n), held scales (n), real time of the last read]
         self._state = self.DeclareDiscreteState(n + n + 1)
@@ -198,6 +198,12 @@ class ScaledPlanSource(LeafSystem):
     def robots(self) -> tuple[str, ...]:
         """The robots with motions, in plant order: the order of the vector ports."""
         return self._robots
+
+    @property
+    def robot_points(self) -> dict[str, RobotPoints]:
+        """Per robot of :attr:`robots`, the RobotPoints its nominal speed follows
+        (a SeparationMonitor of the same plant can take them over)."""
+        return self._points
 
     @property
     def step(self) -> float:

@@ -159,13 +159,16 @@ class SeparationMonitor(LeafSystem):
     def AddToBuilder(*, builder: DiagramBuilder, cell: CellSystems, layout: Layout,
                      robots: Sequence[str], labels: OutputPort, positions: OutputPort | None,
                      nominal_speed: OutputPort | None,
+                     robot_points: Mapping[str, RobotPoints] | None = None,
                      name: str = "separation_monitor") -> SeparationMonitor:
         """Adds a monitor of ``robots`` in ``cell`` (its plant, scene graph and
         scenario: work space, ``separation`` figures, camera rate) with ``layout``'s
         cameras to ``builder``, its ``labels`` input wired to ``labels`` and its
         ``positions`` and ``nominal_speed`` inputs to those ports (None: left for the
-        caller); returns it. A ``separation.robots`` entry the cell has no robot of
-        is an InputError naming the scenario file and that field."""
+        caller); returns it. ``robot_points``: per robot its RobotPoints on the cell's
+        plant where the caller has them (a ScaledPlanSource's), else built here. A
+        ``separation.robots`` entry the cell has no robot of is an InputError naming
+        the scenario file and that field."""
         scenario = cell.scenario
         grid, plant = VoxelGrid.from_workspace(scenario.workspace), cell.plant
         inspector = cell.scene_graph.model_inspector()
@@ -181,7 +184,8 @@ class SeparationMonitor(LeafSystem):
             camera_margins([s.model for s in sensors]),
             np.array([camera_transform(c).translation() for c in layout.cameras]),
             np.array([s.model.z_far for s in sensors]),
-            {r: RobotPoints(plant, inspector, r) for r in robots}))
+            {r: RobotPoints(plant, inspector, r) if robot_points is None else robot_points[r]
+             for r in robots}))
         builder.Connect(labels, monitor.labels_input_port())
         for port, into in ((positions, monitor.positions_input_port()),
                            (nominal_speed, monitor.nominal_speed_input_port())):

@@ -186,7 +186,8 @@ def _add_separation(builder, cell, layout, trajectory, labels):
                                            inspector=cell.scene_graph.model_inspector())
     monitor = SeparationMonitor.AddToBuilder(
         builder=builder, cell=cell, layout=layout, robots=source.robots, labels=labels,
-        positions=None, nominal_speed=source.nominal_speed_output_port())
+        positions=None, nominal_speed=source.nominal_speed_output_port(),
+        robot_points=source.robot_points)
     builder.ConnectInput("positions", monitor.positions_input_port())
     builder.Connect(monitor.speed_scale_output_port(), source.speed_scale_input_port())
     for port in (monitor.speed_scale_output_port(), monitor.nearest_hidden_output_port(),
