@@ -32,7 +32,7 @@ from drake_occl.perception.separation_distance import (
     possible_person,
 )
 from drake_occl.perception.voxel_occupancy import VoxelOccupancy
-from tests.cells import BOX_SDF, slider_sdf
+from tests.cells import BOX_SDF, D435, DOWNSAMPLE, slider_sdf
 
 ROOT = Path(__file__).parents[2]
 
@@ -54,16 +54,7 @@ directives:
 named_poses: {{start: {{slider: [0.3]}}}}
 scenarios: [{{name: start, poses: [start]}}]
 """
-SLIDER_CAMERA = """
-camera:
-  width: 640
-  height: 480
-  focal: !FovDegrees {x: 80, y: 58}
-  z_near: 0.1
-  z_far: 5.0
-  renderer_class: !RenderEngineVtkParams {}
-downsample: [116, 87]
-"""
+SLIDER_CAMERA = "\n" + D435 + DOWNSAMPLE
 # The box's centre goes from x 0.3 to 0.9 in a second: 0.6 m/s, its front face from
 # 0.4 to 1.0 m, 1.7 to 1.1 m before the hidden space.
 PUSH = Plan(robots={"slider": RobotPlan(start=[0.3], motions=[
