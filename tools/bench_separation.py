@@ -36,6 +36,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_timing import median_seconds
 from figures import table, write_figures
 from pydrake.multibody.tree import ModelInstanceIndex
 from scipy import ndimage
@@ -138,13 +139,7 @@ def fresh(evaluator: CycleTimeEvaluator) -> CycleTimeEvaluator:
 
 def median_ms(work, repeats: int) -> float:
     """The median CPU milliseconds of ``repeats`` calls of ``work()`` after one warm-up."""
-    work()
-    times = []
-    for _ in range(repeats):
-        started = time.process_time()
-        work()
-        times.append(time.process_time() - started)
-    return 1e3 * statistics.median(times)
+    return 1e3 * median_seconds(work, repeats, warmup=1, clock=time.process_time)
 
 
 def decision_figures(evaluator: CycleTimeEvaluator, layout, repeats: int) -> dict:

@@ -5,14 +5,22 @@ import statistics
 import time
 
 
-def median_seconds(function, repeats):
-    """The median wall time [s] of ``repeats`` calls of ``function()``."""
+def run_times(function, repeats, warmup=0, clock=time.perf_counter):
+    """The times [s] of ``repeats`` calls of ``function()`` after ``warmup`` calls left
+    out, on ``clock`` (wall time; time.process_time: this process's CPU time)."""
+    for _ in range(warmup):
+        function()
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        times.append(clock() - start)
+    return times
+
+
+def median_seconds(function, repeats, warmup=0, clock=time.perf_counter):
+    """The median time [s] of ``repeats`` calls of ``function()`` (run_times)."""
+    return statistics.median(run_times(function, repeats, warmup, clock))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,11 +47,4 @@ class Spread:
 def spread_seconds(function, repeats, warmup=2):
     """The Spread of ``repeats`` wall times of ``function()``, after ``warmup`` calls
     left out (caches and compiled code warm)."""
-    for _ in range(warmup):
-        function()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return Spread.of(times)
+    return Spread.of(run_times(function, repeats, warmup))
