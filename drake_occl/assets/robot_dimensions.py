@@ -18,7 +18,7 @@ from pydrake.multibody.tree import Body
 from pydrake.systems.framework import Context
 
 from drake_occl.assets.mesh_conversion import distinct_rows, load_mesh
-from drake_occl.assets.robot_speed import BOX_CORNERS
+from drake_occl.perception.geometry_bounds import BOX_CORNERS
 from drake_occl.perception.voxel_occupancy import primitive_extent
 
 # How much less than the farthest sampled point the reach may be [m]: far below the

@@ -18,9 +18,11 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
-from pydrake.geometry import CalcObb, Role, SceneGraphInspector
+from pydrake.geometry import Role, SceneGraphInspector
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Body, Joint, ModelInstanceIndex
+
+from drake_occl.perception.geometry_bounds import bounding_sphere
 
 # Joints whose child frame M keeps its origin on the parent frame F's origin.
 _TURNING = {"revolute", "ball_rpy", "universal", "weld"}
@@ -78,12 +80,11 @@ class ReachBound:
             frame = self.plant.GetBodyFrameIdIfExists(body.index())
             geometries = [] if frame is None else inspector.GetGeometries(frame, Role.kProximity)
             for geometry in geometries:
-                obb = CalcObb(inspector.GetShape(geometry))
-                if obb is None:
+                sphere = bounding_sphere(inspector, geometry)
+                if sphere is None:
                     return centre, float("inf")
-                p_BO = (inspector.GetPoseInFrame(geometry) @ obb.pose()).translation()
-                radius = max(radius, self.distance(body, centre) + np.linalg.norm(p_BO)
-                             + np.linalg.norm(obb.half_width()))
+                p_BO, r = sphere
+                radius = max(radius, self.distance(body, centre) + np.linalg.norm(p_BO) + r)
         return centre, float(radius)
 
 

@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from pydrake.geometry import CalcObb, HalfSpace, Role, SceneGraphInspector
+from pydrake.geometry import Role, SceneGraphInspector
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 
-# The 8 corners of the cube of half-width 1 about the origin, (8, 3) float64.
-BOX_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+from drake_occl.perception.geometry_bounds import BOX_CORNERS, bounding_box
 
 
 class RobotPoints:
@@ -35,14 +34,13 @@ class RobotPoints:
         points: dict[int, list[NDArray[np.float64]]] = {}
         for geometry_id in inspector.GetAllGeometryIds(Role.kProximity):
             body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
-            shape = inspector.GetShape(geometry_id)
-            if body is None or body.model_instance() != instance or isinstance(shape, HalfSpace):
+            if body is None or body.model_instance() != instance:
                 continue
-            obb = CalcObb(shape)
-            if obb is None:
+            box = bounding_box(inspector, geometry_id)  # None: a half space
+            if box is None:
                 continue
-            X_BO = inspector.GetPoseInFrame(geometry_id) @ obb.pose()
-            corners = (X_BO @ (BOX_CORNERS * obb.half_width()).T).T
+            X_BO, half_width = box
+            corners = (X_BO @ (BOX_CORNERS * half_width).T).T
             points.setdefault(int(body.index()), []).append(corners)
         if not points:
             points = {int(b): [np.zeros((1, 3))] for b in plant.GetBodyIndices(instance)}

@@ -20,11 +20,12 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
-from pydrake.geometry import CalcObb, Role
+from pydrake.geometry import Role
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import BodyIndex, RigidBody
 from pydrake.systems.sensors import CameraConfig
 
+from drake_occl.perception.geometry_bounds import bounding_sphere
 from drake_occl.systems.cell_diagram import CellDiagram
 
 # The frustum's side planes are widened by this many pixels: rounding in the
@@ -61,8 +62,7 @@ class FrustumBodies:
                 continue
             unbounded = False
             for geometry in geometries:
-                sphere = _bounding_sphere(inspector.GetShape(geometry),
-                                          inspector.GetPoseInFrame(geometry))
+                sphere = bounding_sphere(inspector, geometry)
                 if sphere is None:
                     unbounded = True
                     continue
@@ -126,19 +126,6 @@ class FrustumBodies:
         inside = self.inside(X_WC) if inside is None else inside
         return [row.tobytes() + self.body_poses[p, row].tobytes()
                 for p, row in enumerate(inside)]
-
-
-def _bounding_sphere(shape, X_BG: RigidTransform) -> tuple[np.ndarray, float] | None:
-    """(centre in the body frame (3,), radius) around a geometry's bounding box, or
-    None where it has none (a half space) or it cannot be computed."""
-    try:
-        obb = CalcObb(shape)
-    except RuntimeError:
-        return None
-    if obb is None:
-        return None
-    center = X_BG @ obb.pose().translation()
-    return np.asarray(center, dtype=np.float64), float(np.linalg.norm(obb.half_width()))
 
 
 def _frustum_planes(camera: CameraConfig) -> tuple[np.ndarray, float]:
