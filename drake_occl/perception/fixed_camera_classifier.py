@@ -17,7 +17,9 @@ The loops are compiled with numba. Their indices are unsigned: numba then emits 
 negative-index wraparound, which cost a fifth of a frame. A full frame runs in parallel;
 an event-driven update runs on the calling thread: its few hundred thousand voxel
 updates take less than waking a second thread on a shared machine, where a thread
-another process holds stalls the whole parallel loop.
+another process holds stalls the whole parallel loop. Its time is the cache misses on
+the rays, which lie far apart in arrays of tens of MB: it runs each step over all
+changed pixels before the next, so that their misses overlap (:func:`_update_changed`).
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from drake_occl.perception.voxel_grid import VoxelGrid
 
 _ONE = np.uint64(1)
 SAMPLE = 16  # ray depths per search sample: a cache line of float32
+AHEAD = 16  # changed pixels between a range's loads and its walk
 
 
 @numba.njit(parallel=True, cache=True, boundscheck=False)
@@ -105,25 +108,51 @@ def _cover_counts(rows, depths, thresholds, counts):
 
 
 @numba.njit(cache=True, boundscheck=False, inline="always")
-def _prefix_end(ray_depths, samples, start, end, t):
-    """The first index of ray_depths[start:end] (sorted) whose depth exceeds ``t``
-    (``end`` if none): numpy's searchsorted "right". ``samples``: every SAMPLE-th entry
-    of ray_depths; the search runs on them (small enough to stay cached), then on the
-    one cache line of ray_depths that holds the answer, so a pixel costs one miss."""
-    k0 = (start + np.uint64(SAMPLE - 1)) // np.uint64(SAMPLE)  # the samples inside the ray
-    k1 = (end + np.uint64(SAMPLE - 1)) // np.uint64(SAMPLE)
+def _sample_range(start, end):
+    """[k0, k1): the samples inside the ray ray_depths[start:end]."""
+    return ((start + np.uint64(SAMPLE - 1)) // np.uint64(SAMPLE),
+            (end + np.uint64(SAMPLE - 1)) // np.uint64(SAMPLE))
+
+
+@numba.njit(cache=True, boundscheck=False, inline="always")
+def _first_sample_past(samples, k0, k1, t):
+    """The first index in [k0, k1) whose sample exceeds ``t`` (``k1`` if none)."""
     lo, hi = k0, k1
-    while lo < hi:  # the first sample past t
+    while lo < hi:
         mid = (lo + hi) >> _ONE
         if samples[mid] <= t:
             lo = mid + _ONE
         else:
             hi = mid
-    a = start if lo == k0 else (lo - _ONE) * np.uint64(SAMPLE)  # at most t, or the start
-    b = end if lo == k1 else lo * np.uint64(SAMPLE)  # past t, or the end
+    return lo
+
+
+@numba.njit(cache=True, boundscheck=False, inline="always")
+def _line_range(start, end, k0, k1, lo):
+    """[a, b): the one cache line of ray_depths[start:end] that holds the prefix end,
+    given ``lo`` = _first_sample_past: from the last sample at most t (or the start)
+    to the first past it (or the end)."""
+    return (start if lo == k0 else (lo - _ONE) * np.uint64(SAMPLE),
+            end if lo == k1 else lo * np.uint64(SAMPLE))
+
+
+@numba.njit(cache=True, boundscheck=False, inline="always")
+def _line_scan(ray_depths, a, b, t):
+    """The first index of ray_depths[a:b] whose depth exceeds ``t`` (``b`` if none)."""
     while a < b and ray_depths[a] <= t:
         a += _ONE
     return a
+
+
+@numba.njit(cache=True, boundscheck=False, inline="always")
+def _prefix_end(ray_depths, samples, start, end, t):
+    """The first index of ray_depths[start:end] (sorted) whose depth exceeds ``t``
+    (``end`` if none): numpy's searchsorted "right". ``samples``: every SAMPLE-th entry
+    of ray_depths; the search runs on them (small enough to stay cached), then on the
+    one cache line of ray_depths that holds the answer, so a pixel costs one miss."""
+    k0, k1 = _sample_range(start, end)
+    a, b = _line_range(start, end, k0, k1, _first_sample_past(samples, k0, k1, t))
+    return _line_scan(ray_depths, a, b, t)
 
 
 @numba.njit(parallel=True, cache=True, boundscheck=False)
@@ -164,45 +193,82 @@ def _new_thresholds(depths, K, sizes, margins, tolerance, num_pixels, thresholds
     return count
 
 
+@numba.njit(cache=True, boundscheck=False, inline="always")
+def _touch(ray_voxels, a, b):
+    """Loads one entry of each cache line of ray_voxels[a:b] (numba has no prefetch),
+    returning their sum so that the loads are not left out."""
+    warm = 0
+    while a < b:
+        warm += ray_voxels[a]
+        a += np.uint64(SAMPLE)  # SAMPLE int32 are a cache line too
+    return warm
+
+
+@numba.njit(cache=True, boundscheck=False, inline="always")
+def _move_prefix(ray_voxels, old, new, counts, labels):
+    """A ray's covered prefix moves from ``old`` to ``new``: each voxel entering it
+    gains a covering camera, each leaving it loses one; a label is written only where
+    its count crosses 0."""
+    j = old
+    while j < new:
+        v = np.uint64(ray_voxels[j])
+        if counts[v] == 0:
+            labels[v] = COVERED
+        counts[v] += 1
+        j += _ONE
+    j = new
+    while j < old:
+        v = np.uint64(ray_voxels[j])
+        counts[v] -= 1
+        if counts[v] == 0:
+            labels[v] = OCCLUDED
+        j += _ONE
+
+
 @numba.njit(cache=True, boundscheck=False)
 def _update_changed(changed, count, offsets, ray_voxels, ray_depths, samples, lengths,
                     thresholds, counts, labels):
     """Moves each changed pixel's covered prefix to its new threshold.
 
-    A voxel entering a prefix gains a covering camera, one leaving it loses one;
-    labels follow the counts, written only where they change. All prefixes are found
-    first, each loading the first voxel of its range: the range's cache line is then on
-    its way while the other pixels are searched (numba has no prefetch), instead of one
-    miss after another. Returns that load's value, so that it is not left out.
+    The rays lie far apart in arrays too large for any cache, and a search or a walk
+    that waits for one miss at a time costs a miss per step. So each step runs over
+    all changed pixels before the next one starts: the rays' samples are loaded, then
+    each searched and its line of ray depths loaded, then each prefix end found. The
+    walk loads the lines of the range AHEAD pixels on before it moves a prefix. The
+    misses of a step then overlap. Returns the sum of those loads, so that they are not
+    left out.
     """
-    bounds = np.empty(2 * count, np.uint64)  # old and new prefix end, per changed pixel
-    warm = 0
-    for i in range(count):
+    ranges = np.empty(2 * count, np.uint64)  # per changed pixel, two bounds
+    warm = 0.0
+    for i in range(count):  # the samples of the ray: [k0, k1)
         g = np.uint64(changed[np.uint64(i)])
+        k0, k1 = _sample_range(np.uint64(offsets[g]), np.uint64(offsets[g + _ONE]))
+        ranges[np.uint64(2 * i)], ranges[np.uint64(2 * i + 1)] = k0, k1
+        if k0 < k1:
+            warm += samples[k0]
+    for i in range(count):  # the line that holds the prefix end: [a, b)
+        g = np.uint64(changed[np.uint64(i)])
+        k0, k1 = ranges[np.uint64(2 * i)], ranges[np.uint64(2 * i + 1)]
+        a, b = _line_range(np.uint64(offsets[g]), np.uint64(offsets[g + _ONE]), k0, k1,
+                           _first_sample_past(samples, k0, k1, thresholds[g]))
+        ranges[np.uint64(2 * i)], ranges[np.uint64(2 * i + 1)] = a, b
+        if a < b:
+            warm += ray_depths[a]
+    for i in range(count):  # the old and the new prefix end
+        g = np.uint64(changed[np.uint64(i)])
+        new = _line_scan(ray_depths, ranges[np.uint64(2 * i)], ranges[np.uint64(2 * i + 1)],
+                         thresholds[g])
         start = np.uint64(offsets[g])
-        old = start + np.uint64(lengths[g])
-        new = _prefix_end(ray_depths, samples, start, np.uint64(offsets[g + _ONE]),
-                          thresholds[g])
+        ranges[np.uint64(2 * i)] = start + np.uint64(lengths[g])
+        ranges[np.uint64(2 * i + 1)] = new
         lengths[g] = new - start
-        bounds[np.uint64(2 * i)], bounds[np.uint64(2 * i + 1)] = old, new
-        if old != new:
-            warm ^= ray_voxels[min(old, new)]
     for i in range(count):
-        old, new = bounds[np.uint64(2 * i)], bounds[np.uint64(2 * i + 1)]
-        j = old
-        while j < new:
-            v = np.uint64(ray_voxels[j])
-            if counts[v] == 0:
-                labels[v] = COVERED
-            counts[v] += 1
-            j += _ONE
-        j = new
-        while j < old:
-            v = np.uint64(ray_voxels[j])
-            counts[v] -= 1
-            if counts[v] == 0:
-                labels[v] = OCCLUDED
-            j += _ONE
+        k = np.uint64(2 * (i + AHEAD))
+        if i + AHEAD < count:
+            warm += _touch(ray_voxels, min(ranges[k], ranges[k + _ONE]),
+                           max(ranges[k], ranges[k + _ONE]))
+        _move_prefix(ray_voxels, ranges[np.uint64(2 * i)], ranges[np.uint64(2 * i + 1)],
+                     counts, labels)
     return warm
 
 
@@ -211,9 +277,10 @@ class FrameState:
 
     Per global pixel the depth threshold of the last frame (float32, one more entry:
     the -inf of "no camera") and the length of its covered prefix (int32), per voxel
-    how many cameras cover it (uint8) and the labels (uint8). Empty until the first
-    frame. Each stream (a Drake Context, a benchmark) keeps its own; the classifier's
-    projection is shared.
+    how many cameras cover it (uint8) and the labels (uint8); and two buffers each frame
+    refills: its depth images (M, max height, max width) float32 and its changed global
+    pixels (M * P,) uint32. Empty until the first frame. Each stream (a Drake Context,
+    a benchmark) keeps its own; the classifier's projection is shared.
     """
 
     def __init__(self) -> None:
@@ -225,6 +292,9 @@ class FrameState:
         # Of the last frame: how many (camera, pixel) thresholds changed; None
         # after a full classification (the first frame).
         self.changed_pixels: int | None = None
+        # Reused by every frame after the first, so that a frame allocates nothing.
+        self.frame: Any = None
+        self.changed: Any = None
 
     @property
     def empty(self) -> bool:
@@ -309,32 +379,33 @@ class FixedCameraClassifier:
             state.lengths = np.empty(self.none, dtype=np.int32)
             _prefix_lengths(self._rays[0], *self._rays[2:], thresholds, state.lengths)
             state.thresholds = thresholds
+            state.frame = np.zeros((len(self.models), max(m.height for m in self.models),
+                                    max(m.width for m in self.models)), dtype=np.float32)
+            state.changed = np.empty(self.none, dtype=np.uint32)
             state.changed_pixels = None
         else:
             if len(depths) != self.num_cameras:
                 raise ValueError(f"expected {self.num_cameras} depth images, got {len(depths)}")
-            changed = np.empty(self.none, dtype=np.uint32)
-            count = _new_thresholds(_frame(depths, self.models), *self._intrinsics,
-                                    self._margins, np.float32(self.tolerance), self.num_pixels,
-                                    state.thresholds, changed)
+            _frame(depths, self.models, state.frame)
+            count = _new_thresholds(state.frame, *self._intrinsics, self._margins,
+                                    np.float32(self.tolerance), self.num_pixels,
+                                    state.thresholds, state.changed)
             state.labels.flags.writeable = True
-            _update_changed(changed, count, *self._rays, state.lengths, state.thresholds,
+            _update_changed(state.changed, count, *self._rays, state.lengths, state.thresholds,
                             state.counts, state.labels)
             state.changed_pixels = count
         state.labels.flags.writeable = False
         return state.labels
 
 
-def _frame(depths, models):
-    """(M, max height, max width) float32 of M depth matrices of their models' sizes
-    (each in its top-left corner; one copy, as np.stack made)."""
-    if all(m.width == models[0].width and m.height == models[0].height for m in models):
-        return np.stack([np.asarray(d, dtype=np.float32) for d in depths])
-    frame = np.zeros((len(models), max(m.height for m in models),
-                      max(m.width for m in models)), dtype=np.float32)
-    for image, depth, model in zip(frame, depths, models, strict=True):
+def _frame(depths, models, frame):
+    """M depth matrices of their models' sizes into ``frame`` (M, max height, max width)
+    float32, each in its top-left corner (the rest is never read)."""
+    for c, (image, depth, model) in enumerate(zip(frame, depths, models, strict=True)):
+        if np.shape(depth) != (model.height, model.width):
+            raise ValueError(f"depths[{c}]: expected shape ({model.height}, {model.width}), "
+                             f"got {np.shape(depth)}")
         image[:model.height, :model.width] = depth
-    return frame
 
 
 def _pixel_rays(rows, depths, num_pixels, none):
