@@ -345,11 +345,19 @@ class FixedCameraClassifier:
         """``changed_pixels`` of the classifier's own FrameState."""
         return self.state.changed_pixels
 
+    def _check(self, depths: Depths) -> None:
+        """ValueError unless ``depths`` holds one image of its model's size per camera."""
+        if len(depths) != self.num_cameras:
+            raise ValueError(f"expected {self.num_cameras} depth images, got {len(depths)}")
+        for c, (depth, model) in enumerate(zip(depths, self.models)):
+            if np.shape(depth) != (model.height, model.width):
+                raise ValueError(f"depths[{c}]: expected shape ({model.height}, "
+                                 f"{model.width}), got {np.shape(depth)}")
+
     def _thresholds_of(self, depths: Depths) -> NDArray[np.float32]:
         """(none + 1,) float32: each camera's depth_thresholds at its global pixels,
         -inf at the padding and at ``none``."""
-        if len(depths) != self.num_cameras:
-            raise ValueError(f"expected {self.num_cameras} depth images, got {len(depths)}")
+        self._check(depths)
         rows = threshold_rows(depths, self.models, self.tolerance)
         return np.append(rows.reshape(-1), np.float32(-np.inf))
 
@@ -384,8 +392,7 @@ class FixedCameraClassifier:
             state.changed = np.empty(self.none, dtype=np.uint32)
             state.changed_pixels = None
         else:
-            if len(depths) != self.num_cameras:
-                raise ValueError(f"expected {self.num_cameras} depth images, got {len(depths)}")
+            self._check(depths)
             _frame(depths, self.models, state.frame)
             count = _new_thresholds(state.frame, *self._intrinsics, self._margins,
                                     np.float32(self.tolerance), self.num_pixels,
@@ -401,10 +408,7 @@ class FixedCameraClassifier:
 def _frame(depths, models, frame):
     """M depth matrices of their models' sizes into ``frame`` (M, max height, max width)
     float32, each in its top-left corner (the rest is never read)."""
-    for c, (image, depth, model) in enumerate(zip(frame, depths, models, strict=True)):
-        if np.shape(depth) != (model.height, model.width):
-            raise ValueError(f"depths[{c}]: expected shape ({model.height}, {model.width}), "
-                             f"got {np.shape(depth)}")
+    for image, depth, model in zip(frame, depths, models, strict=True):
         image[:model.height, :model.width] = depth
 
 

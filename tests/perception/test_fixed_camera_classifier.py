@@ -44,6 +44,62 @@ class TestEventDrivenUpdates:
             np.testing.assert_array_equal(labels, classifier.classify(depths))
             assert not labels.flags.writeable
 
+    def test_a_stream_of_frames_at_and_beside_the_voxel_depths(self, d435_model):
+        """With no tolerance and no margin a pixel's threshold is its measured depth. Over
+        40 frames a random fifth of the pixels each measure exactly a voxel depth on their
+        ray, one float32 nearer or farther, a random depth, too far (beyond z_far, inf),
+        too close (below z_near, 0) or NaN, so that prefixes grow and shrink onto, just
+        short of and just past a voxel: every update equals a full classification, every
+        covered prefix is searchsorted "right" of its ray, and every tenth frame is
+        the numpy reference's."""
+        model = d435_model()
+        assert model.margin == (0.0, 0.0, 0.0)
+        grid = VoxelGrid([0, 0, 0], [3.0, 2.5, 2.0], 0.05)
+        X_WCs = [camera_pose_in_world([-0.3, -0.3, 2.2], np.radians(40), np.radians(35)),
+                 camera_pose_in_world([3.2, 2.8, 2.2], np.radians(-140), np.radians(40))]
+        classifier = FixedCameraClassifier(grid, model, X_WCs, 0.0)
+        rng = np.random.default_rng(7)
+        depths = [rng.uniform(0.5, 4.5, (87, 116)).astype(np.float32) for _ in X_WCs]
+        classifier.update(depths)
+        offsets, _, ray_depths, _ = classifier._rays
+        rays = np.split(ray_depths, offsets[1:-1])
+        state = classifier.state
+        beside = {"at": lambda d: d, "nearer": lambda d: np.nextafter(d, np.float32(0)),
+                  "farther": lambda d: np.nextafter(d, np.float32(np.inf))}
+        for frame in range(40):
+            for c, d in enumerate(depths):
+                flat = d.reshape(-1)
+                for p in np.flatnonzero(rng.random(flat.size) < 0.2):
+                    ray = rays[c * classifier.num_pixels + p]
+                    kind = rng.choice(["at", "nearer", "farther", "random", "odd"])
+                    if kind in beside and ray.size:
+                        flat[p] = beside[kind](rng.choice(ray))
+                    elif kind == "odd":
+                        flat[p] = rng.choice(np.float32([np.inf, 6.0, 0.05, 0.0, np.nan]))
+                    else:
+                        flat[p] = rng.uniform(0.2, 5.0)
+            labels = classifier.update(depths)
+            assert classifier.changed_pixels > 0.1 * classifier.none
+            np.testing.assert_array_equal(labels, classifier.classify(depths))
+            np.testing.assert_array_equal(state.lengths, [
+                np.searchsorted(ray, t, "right") for ray, t in zip(rays, state.thresholds)])
+            if frame % 10 == 0:
+                np.testing.assert_array_equal(labels, classify_voxels_numpy(
+                    grid.centres(), model, X_WCs, depths, 0.0))
+
+    def test_depth_images_of_the_wrong_shape_are_refused(self, d435_model):
+        """A flat image or a transposed one, in the first frame or a later one."""
+        model = d435_model()
+        classifier = FixedCameraClassifier(VoxelGrid([0, 0, 0], [2, 2, 2], 0.2), model,
+                                           [camera_pose_in_world([1, 1, 2.5], 0, np.pi / 2)],
+                                           0.05)
+        image = np.full((model.height, model.width), 2.0, np.float32)
+        for _ in range(2):
+            for bad in (image.reshape(-1), image.T):
+                with pytest.raises(ValueError, match=r"depths\[0\]: expected shape \(87, 116\)"):
+                    classifier.update([bad])
+            classifier.update([image])
+
     def test_robot_motion_frames(self, load_cell, cell_yaml):
         scenario = load_cell(cell_yaml(scenarios="""
           - name: path
