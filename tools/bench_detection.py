@@ -6,8 +6,10 @@ medians with their interquartile range over repeated runs after two warm-up runs
 - voxel-camera tests per second of the numpy reference (classify_voxels_numpy) and of
   our kernel with cameras moving (projection fused, nothing stored), and their ratio;
 - the time of one frame of a deployed cell (6 fixed cameras, projection precomputed),
-  in full and event-driven (frames in which 5 % of the pixels change, and a frame
-  of a robot moving), with the labels checked against a full classification;
+  in full (over at least DEPLOYED_RUNS runs, so that its median is steady on a shared
+  machine) and event-driven (frames in which 5 % of the pixels change, and a frame of a
+  robot moving; also their CPU time, which leaves out the other jobs' turns on the
+  core), with the labels checked against a full classification;
 - the peak memory of the deployed detector (projection and ray lists).
 Each frame's time is also given as a ratio to the numpy reference's frame in the same
 run, which moves less with the load of a shared machine than the time does. The labels
@@ -34,6 +36,26 @@ from drake_occl.perception.fixed_camera_classifier import FixedCameraClassifier
 from drake_occl.perception.occlusion_kernel import classify_voxels, classify_voxels_numpy
 
 ROOT = Path(__file__).resolve().parents[1]
+DEPLOYED_RUNS = 201  # the full frame's runs at least, so that its median is steady
+
+
+class Clock:
+    """The wall and CPU times [s] of the calls made through it; the CPU time is the
+    process's, all its threads together, and leaves out other jobs' turns on a core."""
+
+    def __init__(self):
+        self.wall, self.cpu = [], []
+
+    def __call__(self, function, *args):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        result = function(*args)
+        self.wall.append(time.perf_counter() - start)
+        self.cpu.append(time.process_time() - start_cpu)
+        return result
+
+    def spreads(self):
+        """The Spreads of the wall and the CPU times after the first two (warm-up) calls."""
+        return Spread.of(self.wall[2:]), Spread.of(self.cpu[2:])
 
 
 def changed_share(deployed: FixedCameraClassifier) -> float:
@@ -42,9 +64,9 @@ def changed_share(deployed: FixedCameraClassifier) -> float:
 
 
 def incremental_frames(deployed, depths, repeats):
-    """The Spread of update times between the rendered frame and frames in which a
-    random 5 % of the pixels changed (something 0.3-1 m nearer, or appearing at 1-4 m
-    where nothing was seen), alternately; and the share of pixels changed."""
+    """The Spreads of update times and CPU times between the rendered frame and frames
+    in which a random 5 % of the pixels changed (something 0.3-1 m nearer, or appearing
+    at 1-4 m where nothing was seen), alternately; and the share of pixels changed."""
     rng = np.random.default_rng(1)
     frames = []
     for _ in range(repeats + 1):  # the first two updates warm the caches
@@ -55,11 +77,9 @@ def incremental_frames(deployed, depths, repeats):
             d[changed] = np.where(np.isfinite(nearer), nearer, rng.uniform(1, 4, changed.sum()))
         frames += [frame, depths]
     deployed.update(depths)
-    times, results = [], []
+    clock, results = Clock(), []
     for frame in frames:
-        start = time.perf_counter()
-        labels = deployed.update(frame)
-        times.append(time.perf_counter() - start)
+        labels = clock(deployed.update, frame)
         results.append(labels.copy())  # as the OcclusionDetector copies each frame's labels
         share = changed_share(deployed)
     # Checked after the timing, so that full classifications do not cool the caches.
@@ -67,12 +87,13 @@ def incremental_frames(deployed, depths, repeats):
         if not np.array_equal(labels, deployed.classify(frame)):
             sys.exit("event-driven labels differ from a full classification")
     deployed.update(depths)
-    return Spread.of(times[2:]), share
+    return *clock.spreads(), share
 
 
 def robot_motion_frame(evaluator, X_WCs, deployed, depths, repeats):
-    """The Spread of update times from the ready pose to arm_a turned by 10 degrees
-    about axis 1 (after two warm-up updates), and the share of pixels changed."""
+    """The Spreads of update times and CPU times from the ready pose to arm_a turned by
+    10 degrees about axis 1 (after two warm-up updates), and the share of pixels
+    changed."""
     plant = evaluator.cell.plant
     q = evaluator.poses["ready"][0].q.copy()
     arm = plant.GetModelInstanceByName("arm_a")
@@ -80,17 +101,14 @@ def robot_motion_frame(evaluator, X_WCs, deployed, depths, repeats):
     joints[0] += np.radians(10)
     plant.SetPositionsInArray(arm, joints, q)
     moved = [evaluator.renderer.depth(X_WC, q) for X_WC in X_WCs]
-    times = []
+    clock = Clock()
     for _ in range(repeats + 2):
         deployed.update(depths)
-        start = time.perf_counter()
-        labels = deployed.update(moved)
-        times.append(time.perf_counter() - start)
-        labels = labels.copy()
+        labels = clock(deployed.update, moved).copy()
     if not np.array_equal(labels, deployed.classify(moved)):
         sys.exit("event-driven labels differ from a full classification")
     share = changed_share(deployed)
-    return Spread.of(times[2:]), share
+    return *clock.spreads(), share
 
 
 def peak_rss_mb():
@@ -114,9 +132,9 @@ def measure(args):
     deployed_labels = deployed.classify(depths)
     deployed.update(depths)  # builds the event-driven state
     deployed_peak_mb = peak_rss_mb()
-    incremental, changed = incremental_frames(deployed, depths, args.repeats)
-    motion, motion_changed = robot_motion_frame(evaluator, X_WCs, deployed, depths,
-                                                args.repeats)
+    incremental, incremental_cpu, changed = incremental_frames(deployed, depths, args.repeats)
+    motion, motion_cpu, motion_changed = robot_motion_frame(evaluator, X_WCs, deployed, depths,
+                                                            args.repeats)
 
     centres = grid.centres()
     reference = classify_voxels_numpy(centres, model, X_WCs, depths, tol)
@@ -130,10 +148,14 @@ def measure(args):
         max(3, args.repeats // 5), warmup=0)  # numpy: nothing to compile
     kernel_s = spread_seconds(lambda: classify_voxels(grid, model, X_WCs, depths, tol),
                               args.repeats)
-    deployed_s = spread_seconds(lambda: deployed.classify(depths), args.repeats)
+    clock = Clock()
+    for _ in range(max(DEPLOYED_RUNS, args.repeats) + 2):
+        clock(deployed.classify, depths)
+    deployed_s, deployed_cpu = clock.spreads()
     figures = {
         "voxel_size": grid.size, "voxels": grid.count, "cameras": len(X_WCs),
         "width": model.width, "height": model.height, "repeats": args.repeats,
+        "deployed_runs": max(DEPLOYED_RUNS, args.repeats),
         "reference_frame_ms": 1e3 * reference_s.median,
         "reference_tests_per_s": tests / reference_s.median,
         "kernel_tests_per_s": tests / kernel_s.median,
@@ -148,13 +170,18 @@ def measure(args):
         figures[f"{name}_ms"] = 1e3 * spread.median
         figures[f"{name}_iqr_ms"] = [1e3 * spread.q25, 1e3 * spread.q75]
         figures[f"{name}_ratio"] = reference_s.median / spread.median
+    for name, spread in (("deployed_frame", deployed_cpu), ("incremental_frame", incremental_cpu),
+                         ("robot_motion_frame", motion_cpu)):
+        figures[f"{name}_cpu_ms"] = 1e3 * spread.median
     return figures
 
 
 def frame(figures, name):
-    """A frame's figure: '**4.21 ms** (IQR 4.02-4.60)'."""
+    """A frame's figure: '**4.21 ms** (IQR 4.02-4.60)', with '; CPU 4.10 ms' where
+    its CPU time was measured."""
     q25, q75 = figures[f"{name}_iqr_ms"]
-    return f"**{figures[f'{name}_ms']:.2f} ms** (IQR {q25:.2f}-{q75:.2f})"
+    cpu = f"; CPU {figures[f'{name}_cpu_ms']:.2f} ms" if f"{name}_cpu_ms" in figures else ""
+    return f"**{figures[f'{name}_ms']:.2f} ms** (IQR {q25:.2f}-{q75:.2f}{cpu})"
 
 
 def report(figures, args):
@@ -168,7 +195,8 @@ def report(figures, args):
          f"{figures['kernel_tests_per_s'] / 1e6:.0f} M tests/s",
          f"**{ratio(figures['kernel_ratio'])}**", ">= 20x"],
         [f"deployed frame: full re-classification, {figures['cameras']} fixed cameras, "
-         "projection precomputed", frame(figures, "deployed_frame"),
+         f"projection precomputed ({figures['deployed_runs']} runs)",
+         frame(figures, "deployed_frame"),
          ratio(figures["deployed_frame_ratio"]), "<= 10 ms"],
         ["event-driven frame, an arm turning 10° "
          f"({100 * figures['robot_motion_changed_pixels']:.1f} % of the pixels change)",
@@ -197,7 +225,8 @@ def report(figures, args):
                                 ("robot_motion_frame", "arm turning frame   ", "1 ms"),
                                 ("incremental_frame", "5 % random frame    ", "1 ms")):
         q25, q75 = figures[f"{name}_iqr_ms"]
-        print(f"{label} {figures[f'{name}_ms']:9.2f} ms (IQR {q25:.2f}-{q75:.2f})  "
+        cpu = f", CPU {figures[f'{name}_cpu_ms']:.2f}" if f"{name}_cpu_ms" in figures else ""
+        print(f"{label} {figures[f'{name}_ms']:9.2f} ms (IQR {q25:.2f}-{q75:.2f}{cpu})  "
               f"{figures[f'{name}_ratio']:,.0f}x (target <= {target})")
     print(f"changed pixels: {100 * figures['robot_motion_changed_pixels']:.1f} % (arm), "
           f"{100 * figures['incremental_changed_pixels']:.1f} % (random)")
