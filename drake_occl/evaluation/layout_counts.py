@@ -108,6 +108,53 @@ class LayoutCounts:
                       max(1, int(min_cameras)), out)
         return out
 
+    def changed_since(self, other: LayoutCounts) -> NDArray[np.uint64]:
+        """(words,) uint64: the voxels whose count, below the top level, differs from
+        ``other``'s (counts of another layout on the same library) in some pose. A
+        camera's addition reads the counts below the top inside its frustum only:
+        where its frustum holds none of these, it changes both layouts' figures alike."""
+        if self.levels.shape != other.levels.shape:
+            raise ValueError(f"counts of shape {self.levels.shape} and "
+                             f"{other.levels.shape} cannot be compared")
+        words = self.levels.shape[2]
+        return np.bitwise_or.reduce(
+            (self.levels[:-1] ^ other.levels[:-1]).reshape(-1, words), axis=0)
+
+    def lost_since(self, other: LayoutCounts, pose_indices: PoseIndices) -> NDArray[np.uint64]:
+        """(K, words) uint64: per pose of ``pose_indices``, the voxels ``other`` covers
+        and these counts do not."""
+        poses = np.asarray(pose_indices, dtype=np.int64)
+        return other.levels[0, poses] & ~self.levels[0, poses]
+
+    def sole_sets(self, library: VisibilityLibrary, old: int, pose_indices: PoseIndices
+                  ) -> tuple[int, NDArray[np.uint64]]:
+        """(first, words): per pose of ``pose_indices``, the voxels that the camera in
+        slot ``old`` alone covers, as bit sets (K, n) uint64 over its block's words
+        [first, first + n). Only there do its removal and another camera's addition
+        interact: a trial camera's covered volume past the sum of the two changes is
+        at most what its frustum holds of them (frustum_overlaps)."""
+        offset, first, length = _block(library, old)
+        poses = np.asarray(pose_indices, dtype=np.int64)
+        out = np.zeros((len(poses), length), dtype=np.uint64)
+        if length:
+            _sole_sets(self.levels, library.arena, library.index, library.poses, offset,
+                       first, length, poses, out)
+        return first, out
+
+
+def frustum_overlaps(library: VisibilityLibrary, first: int, words: NDArray[np.uint64],
+                     slots: NDArray[np.int64]) -> NDArray[np.int64]:
+    """(L, K) int64: how many voxels of each of the sets ``words`` (K, n) uint64 over the
+    grid's words [first, first + n) the frustum of each camera in ``slots`` (L,) int64
+    holds. The sets' nonzero words alone are read (the sets of a move are sparse)."""
+    rows, columns = np.nonzero(words)
+    starts = np.searchsorted(rows, np.arange(len(words) + 1)).astype(np.int64)
+    out = np.zeros((len(slots), len(words)), dtype=np.int64)
+    _frustum_overlaps(library.arena, first + columns.astype(np.int64), words[rows, columns],
+                      starts, *_blocks(library, slots), out)
+    return out
+
+
 def _blocks(library: VisibilityLibrary, slots: NDArray[np.int64]
             ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """(offset, first, length) of the slots' blocks, each (L,) int64; empty blocks
@@ -149,6 +196,35 @@ def _count_levels(arena, index, offsets, firsts, lengths, library_poses, levels,
         for w in range(words):
             count += np.int64(popcount(levels[0, p, w]))
         counts[p] = count
+
+
+@numba.njit(cache=True, boundscheck=False)
+def _sole_sets(levels, arena, index, library_poses, offset, first, length, poses, out):
+    """out[k]: the bits of the block's covered row in pose poses[k] that level 1
+    (covered twice) lacks, over the block's words [first, first + length)."""
+    for k in range(poses.size):
+        p = poses[k]
+        row = out[k]
+        _decode(arena, index, offset, length, library_poses, 1 + p, row)
+        above = levels[1, p, first:first + length]
+        for j in range(length):
+            row[j] &= ~above[j]
+
+
+@numba.njit(parallel=True, cache=True, boundscheck=False)
+def _frustum_overlaps(arena, at, values, starts, offsets, firsts, lengths, out):
+    """out[c, k]: the bits set k (its nonzero words ``values[starts[k]:starts[k + 1]]``
+    at the grid's words ``at``, ascending) shares with block c's in-frustum words
+    (the first of its block)."""
+    for c in numba.prange(offsets.size):  # trials apart: each thread its own row
+        lo, hi, b = firsts[c], firsts[c] + lengths[c], offsets[c] - firsts[c]
+        for k in range(starts.size - 1):
+            j = starts[k] + np.searchsorted(at[starts[k]:starts[k + 1]], lo)
+            count = 0
+            while j < starts[k + 1] and at[j] < hi:
+                count += np.int64(popcount(values[j] & arena[b + at[j]]))
+                j += 1
+            out[c, k] = count
 
 
 @numba.njit(cache=True, inline="always")

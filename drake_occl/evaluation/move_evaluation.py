@@ -13,7 +13,7 @@ from collections.abc import Collection, Sequence
 import numpy as np
 
 from drake_occl.config.layout import CameraPose
-from drake_occl.evaluation.layout_counts import LayoutCounts
+from drake_occl.evaluation.layout_counts import LayoutCounts, frustum_overlaps
 from drake_occl.evaluation.layout_evaluator import LayoutEvaluator
 from drake_occl.evaluation.layout_queries import region_bits
 from drake_occl.evaluation.visibility_library import camera_key
@@ -114,6 +114,52 @@ class MoveEvaluator:
                 columns.append(ratios)
         return np.concatenate(columns, axis=1)
 
+    def sole_sets(self, counts: LayoutCounts, cameras: Sequence[CameraPose], index: int,
+                  names: Collection[str] | None = None) -> tuple[int, np.ndarray, np.ndarray]:
+        """LayoutCounts.sole_sets of camera ``index`` of the counted layout ``cameras``
+        on the poses of the pose sets ``names``: (first, (K, n) uint64 words, (K,) int64
+        those poses' indices, ascending)."""
+        library = self.evaluator.library
+        poses = np.unique(np.concatenate([pose_set.indices
+                                          for pose_set in self.evaluator.pose_sets(names)]))
+        first, words = counts.sole_sets(
+            library, int(library.slots(cameras[index:index + 1])[0]), poses)
+        return first, words, poses
+
+    def interaction_bounds(self, sole: tuple[int, np.ndarray, np.ndarray],
+                           trials: Sequence[CameraPose], names: Collection[str] | None = None
+                           ) -> np.ndarray:
+        """(L, D) float64, each >= 0 or inf: per trial of :meth:`moved_pose_figures`
+        that replaces a camera whose :meth:`sole_sets` are ``sole``, how far its
+        figures may lie above the base's changed by the trial camera's addition and
+        the other camera's removal, each alone. The two interact only on the voxels
+        the removed camera alone covers: per covered volume, those the trial's
+        frustum holds in that pose; per ratio of a region that one camera covers
+        enough, those of its voxels in any pose, by their weights; inf for a region
+        that asks for more cameras. The trials must be in the library."""
+        evaluator, library = self.evaluator, self.evaluator.library
+        first, words, poses = sole
+        slots = library.slots(trials)
+        volumes = evaluator.weights.full * frustum_overlaps(library, first, words, slots)
+        union = np.bitwise_or.reduce(words, axis=0) if len(words) else words.sum(axis=0)
+        inside = []  # per region: its sole voxels (S,), and (L, S) which frusta hold them
+        for _, region_indices, _, min_cameras in evaluator.regions:
+            sole_voxels = np.flatnonzero(_bits_at(first, union, region_indices))
+            inside.append((sole_voxels, None if min_cameras > 1 else
+                           _bits_at_many(library, slots, region_indices[sole_voxels])))
+        columns = []
+        for pose_set in evaluator.pose_sets(names):
+            shape = (len(trials), len(pose_set.poses))
+            columns.append(volumes[:, np.searchsorted(poses, pose_set.indices)])
+            for weights, (sole_voxels, held) in zip(evaluator.region_weights(pose_set), inside):
+                if held is None:
+                    columns.append(np.full(shape, np.inf))
+                    continue
+                total = weights.sum(axis=1)
+                columns.append(held @ weights[:, sole_voxels].T
+                               / np.where(total > 0, total, np.inf))
+        return np.concatenate(columns, axis=1)
+
     def figures_of(self, pose_figures: np.ndarray, names: Collection[str] | None = None
                    ) -> tuple[np.ndarray, np.ndarray]:
         """(uncovered (L, S), critical (L, S, R)) float64 from :meth:`moved_pose_figures`'
@@ -132,3 +178,25 @@ class MoveEvaluator:
                 critical[:, s, r] = pose_figures[:, start:start + k].min(axis=1)
             column += (1 + regions) * k
         return uncovered, critical
+
+
+def _bits_at(first: int, words: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """(R,) bool: whether the set ``words`` (n,) uint64 over the grid's words [first,
+    first + n) holds each voxel of ``indices`` (R,) int64."""
+    w = (np.asarray(indices, dtype=np.int64) >> 6) - first
+    inside = (w >= 0) & (w < len(words))
+    bits = np.zeros(len(w), dtype=np.uint64)
+    bits[inside] = words[w[inside]] >> (np.asarray(indices)[inside] & 63).astype(np.uint64)
+    return (bits & np.uint64(1)).astype(bool)
+
+
+def _bits_at_many(library, slots: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """(L, R) float64 0 or 1: whether the frustum of each camera in ``slots`` (L,) int64
+    holds each voxel of ``indices`` (R,) int64."""
+    offsets, firsts, lengths = library.blocks(np.asarray(slots, dtype=np.int64))
+    indices = np.asarray(indices, dtype=np.int64)
+    w = (indices >> 6)[None, :] - firsts[:, None]
+    inside = (w >= 0) & (w < lengths[:, None])
+    words = library.arena[np.where(inside, offsets[:, None] + w, 0)]
+    bits = (words >> (indices & 63).astype(np.uint64)[None, :]) & np.uint64(1)
+    return (inside & (bits > 0)).astype(float)

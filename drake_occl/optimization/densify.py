@@ -11,7 +11,8 @@ from pymoo.core.algorithm import Algorithm
 from pymoo.core.individual import Individual
 
 from drake_occl.config.optimizer_config import OptimizerConfig
-from drake_occl.optimization.layout_search import chebyshev_score, neighbour_cameras
+from drake_occl.optimization.layout_search import neighbour_cameras
+from drake_occl.optimization.move_scoring import chebyshev_score
 from drake_occl.optimization.placement import CameraPlacementProblem
 
 # The library grows this many times during NSGA-II, with neighbours closer each third.

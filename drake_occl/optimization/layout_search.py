@@ -14,52 +14,25 @@ searches around NSGA-II use that:
   what NSGA-II found to mounting precision; :func:`relocated` moves one camera
   far away, to start the pattern search again in another basin.
 
-Both minimize a scalar score of a layout's (F, G): see :func:`chebyshev_score`.
-Their trials differ from a layout in one camera, so :class:`MoveScorer` counts a
-trial on the words that camera's old and new frusta reach only, with the scores
-of a full count.
+Both minimize a scalar score of a layout's (F, G) (move_scoring.chebyshev_score).
+Their trials differ from a layout in one camera, so move_scoring.MoveScorer counts a
+trial on the words that camera's old and new frusta reach only, with the scores of
+a full count, and bounds most trials without counting them.
 """
 
-import collections
-import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
 
-from drake_occl.config.layout import CameraPose, Layout
+from drake_occl.config.layout import CameraPose
 from drake_occl.evaluation.visibility_library import CameraKey, VisibilityLibrary, camera_key
 from drake_occl.optimization.camera_encoding import camera_distances
+from drake_occl.optimization.move_scoring import SCREEN_TOLERANCE, MoveScorer, score_of
 from drake_occl.optimization.placement import CameraPlacementProblem
 
 # Trials swap_search scores together: the ones after a block's first improvement are
 # scored again against the new base, so a block is a batch, not the whole list.
 SWAP_BLOCK = 64
-# Score added per unit of summed constraint violation (G > 0, covered ratio short of
-# min_covered): 1 % of a region missing outweighs 10 % of the work space uncovered.
-VIOLATION_PENALTY = 1000.0
-
-
-def chebyshev_score(F: np.ndarray, G: np.ndarray, weights: np.ndarray | None = None,
-                    num_coverage: int | None = None) -> float:
-    """The score a seeding or refinement search minimizes: the weighted worst
-    objective (uncovered percent), plus the penalized constraint violation. Only the
-    first ``num_coverage`` objectives count (all by default): a ``cost`` after them
-    is left to NSGA-II's front."""
-    return float(chebyshev_scores(np.asarray(F, dtype=float)[None],
-                                  np.asarray(G, dtype=float)[None], weights, num_coverage)[0])
-
-
-def chebyshev_scores(F: np.ndarray, G: np.ndarray, weights: np.ndarray | None = None,
-                     num_coverage: int | None = None) -> np.ndarray:
-    """(L,) float64: :func:`chebyshev_score` of each row of F (L, n_obj) and G (L,
-    n_ieq_constr)."""
-    F = np.asarray(F, dtype=float)[:, :num_coverage]
-    weights = (np.ones(F.shape[1]) if weights is None
-               else np.asarray(weights, dtype=float)[:F.shape[1]])
-    return (np.max(weights * F, axis=1) + 1e-3 * F.sum(axis=1)
-            + VIOLATION_PENALTY * np.clip(G, 0.0, None).sum(axis=1))
-
-
 def candidate_cameras(problem: CameraPlacementProblem, count: int, seed: int) -> np.ndarray:
     """(count, width) float64 camera rows to render up front (the encoding's
     ``candidate``: on the plane, three in four on the rim of the placement area facing
@@ -94,168 +67,6 @@ def neighbour_cameras(problem: CameraPlacementProblem, cameras: np.ndarray, coun
     return np.array(found).reshape(-1, encoding.width)
 
 
-def _score_of(problem, x, weights=None):
-    F, G = problem.objectives_of(problem.layout(x))
-    return chebyshev_score(F, G, weights, len(problem.objective_names))
-
-
-class MoveScorer:
-    """Scores of layouts next to a base layout ``x`` (width * M,): with one camera moved,
-    or one camera added at the end, counted on the words that camera's old and new
-    frusta reach (MoveEvaluator.moved_pose_figures, from the base's coverage
-    counts); any other layout, and every layout of the drop_one and cycle_time
-    objectives, by a full count. The scores are exactly :func:`_score_of`'s.
-
-    It also screens trials without counting them (:meth:`screen`): a trial camera
-    whose frustum shares no voxel with the camera it replaces changes the base's
-    figures by what it adds to the base plus what the replaced camera's removal
-    takes, each counted once per base and kept (a scorer made with ``previous``
-    keeps the additions of the cameras whose frusta meet no camera that differs
-    between the two bases). In a line of cells most trials are such; the searches
-    count exactly the few a screened score leaves in doubt (:func:`_argmin`,
-    :func:`_first_below`), so they choose as with exact scores.
-    """
-
-    def __init__(self, problem: CameraPlacementProblem, x: np.ndarray,
-                 weights: np.ndarray | None = None, previous: "MoveScorer | None" = None
-                 ) -> None:
-        self.problem, self.weights = problem, weights
-        self.cameras = problem.layout(x).cameras
-        self.keys = [camera_key(c) for c in self.cameras]
-        self.moves = problem.moves
-        self.counts = (self.moves.layout_counts(self.cameras)
-                       if problem.objective == "uncovered" else None)
-        self._base: np.ndarray | None = None  # (D,) the base's pose figures
-        # camera key -> (camera, (D,) what adding it changes in the base's figures)
-        self._gains: dict = ({} if previous is None
-                             else previous._kept_gains(self.cameras, self.keys))
-        self._losses: dict[int, np.ndarray] = {}  # index -> (D,) what removing it changes
-
-    def score(self, trial: np.ndarray) -> float:
-        """The score of layout ``trial`` (width * M,) or (width * (M + 1),)."""
-        layout = self.problem.layout(trial)
-        cameras = layout.cameras
-        index = self._moved(cameras)
-        if self.counts is None or index is None:
-            return _score_of(self.problem, trial, self.weights)
-        return float(self.scores(index, cameras[index:index + 1])[0])
-
-    def scores(self, index: int, cameras: Sequence[CameraPose]) -> np.ndarray:
-        """(L,) float64: the scores of the base layout with camera ``index`` replaced by
-        each of ``cameras`` (``index`` M: each added), counted together (the library
-        must hold them together); exactly :meth:`score`'s of those layouts."""
-        trials = self._renamed(index, cameras)
-        problem, count = self.problem, len(self.problem.objective_names)
-        if self.counts is None:
-            return np.array([chebyshev_score(*problem.objectives_of(layout), self.weights, count)
-                             for layout in self._layouts(index, trials)])
-        return self._scores_of(self.moves.moved_pose_figures(
-            self.counts, self.cameras, index, trials, problem.scenario_names))
-
-    def screen(self, index: int, cameras: Sequence[CameraPose]
-               ) -> tuple[np.ndarray, np.ndarray]:
-        """(scores (L,) float64, exact (L,) bool): :meth:`scores` of the trials, counted
-        where ``exact``, else screened: off by at most SCREEN_TOLERANCE. Needs the
-        library to hold the base and the trials; drop_one and cycle_time count all."""
-        if self.counts is None:
-            return self.scores(index, cameras), np.ones(len(cameras), dtype=bool)
-        library, moves = self.problem.evaluator.library, self.moves
-        names = self.problem.scenario_names
-        cameras = list(cameras)
-        exact = np.zeros(len(cameras), dtype=bool)
-        if index < len(self.cameras):
-            slots = library.slots([self.cameras[index], *cameras])
-            exact = library.frusta_meet(int(slots[0]), slots[1:])
-        figures = np.empty((len(cameras), len(self.base)))
-        if exact.any():  # counted with the camera they replace
-            counted = [cameras[k] for k in np.flatnonzero(exact)]
-            figures[exact] = moves.moved_pose_figures(
-                self.counts, self.cameras, index, self._renamed(index, counted), names)
-        adding = index == len(self.cameras)
-        keys = [camera_key(camera) for camera in cameras]
-        missing = [k for k in np.flatnonzero(~exact) if keys[k] not in self._gains]
-        if missing:  # what each adds to the base, once per base
-            added = moves.moved_pose_figures(
-                self.counts, self.cameras, len(self.cameras),
-                self._renamed(len(self.cameras), [cameras[k] for k in missing]), names)
-            for k, row in zip(missing, added):
-                self._gains[keys[k]] = (cameras[k], row - self.base)
-            if adding:  # these are the trials themselves
-                figures[missing] = added
-                exact[missing] = True
-        for k in np.flatnonzero(~exact):
-            figures[k] = self.base + self._gains[keys[k]][1]
-            if not adding:
-                figures[k] += self._loss(index)
-        return self._scores_of(figures), exact
-
-    @property
-    def base(self) -> np.ndarray:
-        """(D,) float64: the base layout's figures pose by pose (moved_pose_figures)."""
-        if self._base is None:
-            self._base = self._without(len(self.cameras))
-        return self._base
-
-    def _loss(self, index: int) -> np.ndarray:
-        """(D,): what removing camera ``index`` changes in the base's figures."""
-        if index not in self._losses:
-            self._losses[index] = self._without(index) - self.base
-        return self._losses[index]
-
-    def _without(self, index: int) -> np.ndarray:
-        """(D,): the pose figures of the base without camera ``index`` (M: the base)."""
-        if self.counts is None:
-            raise ValueError(f"the {self.problem.objective} objective counts every trial "
-                             "in full")
-        return self.moves.moved_pose_figures(
-            self.counts, self.cameras, index, None, self.problem.scenario_names)[0]
-
-    def _kept_gains(self, cameras: Sequence[CameraPose], keys: Sequence[CameraKey]) -> dict:
-        """This scorer's additions that hold for a base of ``cameras`` (their ``keys``)
-        too: those whose frusta meet none of the cameras in one base and not the
-        other."""
-        library = self.problem.evaluator.library
-        new, old = collections.Counter(keys), collections.Counter(self.keys)
-        changed = [c for c, key in [*zip(cameras, keys), *zip(self.cameras, self.keys)]
-                   if new[key] != old[key]]
-        kept = {key: entry for key, entry in self._gains.items() if entry[0] in library}
-        if not kept or not all(c in library for c in changed):
-            return {} if changed else kept
-        entries = list(kept.items())
-        slots = library.slots([*changed, *[camera for _, (camera, _) in entries]])
-        meets = np.zeros(len(entries), dtype=bool)
-        for k in range(len(changed)):
-            meets |= library.frusta_meet(int(slots[k]), slots[len(changed):])
-        return {key: entry for (key, entry), meet in zip(entries, meets) if not meet}
-
-    def _scores_of(self, figures: np.ndarray) -> np.ndarray:
-        """(L,) float64: the scores of layouts from their (L, D) pose figures."""
-        problem = self.problem
-        names = problem.scenario_names
-        uncovered, critical = self.moves.figures_of(figures, names)
-        sets = [pose_set.name for pose_set in problem.evaluator.pose_sets(names)]
-        F, G = problem.coverage_objectives(uncovered, critical, sets)
-        return chebyshev_scores(F, G, self.weights, len(names))
-
-    def _renamed(self, index: int, cameras: Sequence[CameraPose]) -> list[CameraPose]:
-        name = f"cam{index}"  # the name decoding the trial's vector gives it
-        return [dataclasses.replace(camera, name=name) for camera in cameras]
-
-    def _layouts(self, index: int, trials: Sequence[CameraPose]) -> list[Layout]:
-        return [Layout([*self.cameras[:index], trial, *self.cameras[index + 1:]])
-                for trial in trials]
-
-    def _moved(self, cameras) -> int | None:
-        """The index of the one camera ``cameras`` moved or added, else None."""
-        keys = [camera_key(c) for c in cameras]
-        if len(keys) == len(self.keys) + 1 and keys[:-1] == self.keys:
-            return len(self.keys)
-        if len(keys) != len(self.keys):
-            return None
-        moved = [i for i, (a, b) in enumerate(zip(keys, self.keys)) if a != b]
-        return moved[0] if len(moved) == 1 else None
-
-
 def greedy_swap(problem: CameraPlacementProblem, candidates: np.ndarray, num_cameras: int,
                 weights: np.ndarray | None = None, max_passes: int = 4) -> np.ndarray:
     """A layout of ``num_cameras`` of the ``candidates`` (L, width), built greedily and
@@ -281,7 +92,7 @@ def swap_search(problem: CameraPlacementProblem, x: np.ndarray, candidates: np.n
     together (MoveScorer.screen). Returns the decision vector."""
     chosen = list(np.asarray(x, dtype=float).reshape(-1, problem.width))
     cameras = problem.layout(candidates.ravel()).cameras
-    best = _score_of(problem, np.concatenate(chosen), weights)
+    best = score_of(problem, np.concatenate(chosen), weights)
     scorer = MoveScorer(problem, np.concatenate(chosen), weights)
     for _ in range(max_passes):
         improved = False
@@ -327,24 +138,30 @@ def relocated(problem: CameraPlacementProblem, x: np.ndarray, camera: int,
     return np.concatenate([*cameras[:camera], far[best], *cameras[camera + 1:]])
 
 
-# How far a screened score (MoveScorer.screen) may lie from the counted one: rounding
-# leaves about 1e-13 in sums of volumes in float64; one voxel changes a score by 1e-4.
-SCREEN_TOLERANCE = 1e-9
+# Trials counted at a time where a screen leaves them in doubt.
+ARGMIN_BATCH = 32
 
 
 def _argmin(library: VisibilityLibrary, cameras: Sequence[CameraPose], scorer: MoveScorer,
             index: int) -> int:
     """The first of ``cameras`` with the least score at ``index`` (np.argmin of
-    MoveScorer.scores): screened, then counted where a screened score lies within
-    twice the tolerance of the least one; counted in batches (_scores_in_batches)
-    where the library does not hold them all."""
+    MoveScorer.scores): screened, then counted where a trial's lower bound lies
+    within the tolerance of the least score known (those with the least bounds
+    first, ARGMIN_BATCH at a time); counted in batches (_scores_in_batches) where
+    the library does not hold them all."""
     if not _all_held(library, cameras, scorer, index):
         return int(np.argmin(_scores_in_batches(library, cameras, scorer, index)))
-    scores, exact = scorer.screen(index, cameras)
-    doubt = np.flatnonzero(~exact & (scores <= scores.min() + 2 * SCREEN_TOLERANCE))
-    if len(doubt):
+    scores, exact, lower = scorer.screen(index, cameras, -np.inf)
+    known = np.isfinite(scores)  # then the kept additions counted again where they may win
+    scores, exact, lower = scorer.screen(
+        index, cameras, (scores[known].min() if known.any() else np.inf) + SCREEN_TOLERANCE)
+    while True:
+        doubt = np.flatnonzero(~exact & (lower <= scores.min() + SCREEN_TOLERANCE))
+        if not len(doubt):
+            return int(np.argmin(scores))
+        doubt = doubt[np.argsort(lower[doubt], kind="stable")[:ARGMIN_BATCH]]
         scores[doubt] = scorer.scores(index, [cameras[int(k)] for k in doubt])
-    return int(np.argmin(scores))
+        exact[doubt], lower[doubt] = True, scores[doubt]
 
 
 def _first_below(library: VisibilityLibrary, cameras: Sequence[CameraPose],
@@ -352,16 +169,22 @@ def _first_below(library: VisibilityLibrary, cameras: Sequence[CameraPose],
                  ) -> tuple[int, float] | None:
     """(k, score): the first of ``cameras`` whose score at ``index`` is below
     ``threshold``, as MoveScorer.scores would find it, or None: screened, then
-    counted one by one where a screened score may lie below the threshold."""
+    counted in order, ARGMIN_BATCH at a time, where a trial's lower bound lies below
+    the threshold."""
     if not _all_held(library, cameras, scorer, index):
-        scores, exact = _scores_in_batches(library, cameras, scorer, index), None
+        scores = _scores_in_batches(library, cameras, scorer, index)
+        exact, lower = np.ones(len(scores), dtype=bool), scores
     else:
-        scores, exact = scorer.screen(index, cameras)
-    for k in np.flatnonzero(scores < threshold + SCREEN_TOLERANCE):
-        score = (float(scores[k]) if exact is None or exact[k]
-                 else float(scorer.scores(index, [cameras[int(k)]])[0]))
-        if score < threshold:
-            return int(k), score
+        scores, exact, lower = scorer.screen(index, cameras, threshold)
+    order = np.flatnonzero(lower < threshold)
+    for start in range(0, len(order), ARGMIN_BATCH):
+        batch = order[start:start + ARGMIN_BATCH]
+        todo = batch[~exact[batch]]
+        if len(todo):
+            scores[todo] = scorer.scores(index, [cameras[int(k)] for k in todo])
+        below = batch[scores[batch] < threshold]
+        if len(below):
+            return int(below[0]), float(scores[below[0]])
     return None
 
 
@@ -414,7 +237,7 @@ def refine(problem: CameraPlacementProblem, x: np.ndarray, new_cameras: int
     library = problem.evaluator.library
     encoding = problem.encoding
     steps, min_steps = encoding.refine_start_steps.copy(), encoding.refine_min_steps
-    best = _score_of(problem, x)
+    best = score_of(problem, x)
     scorer = MoveScorer(problem, x)
     spent, camera, stalled = 0, 0, 0
     ahead: dict[int, int] = {}  # camera -> the renders of its round, rendered ahead
@@ -425,11 +248,12 @@ def refine(problem: CameraPlacementProblem, x: np.ndarray, new_cameras: int
         trials = _refine_trials(problem, x, camera, steps)
         before = library.misses
         library.ensure([problem.layout(t).cameras[camera] for t in trials])
-        scores = [scorer.score(t) for t in trials]
+        scores = (scorer.scores(camera, [problem.layout(t).cameras[camera] for t in trials])
+                  if trials else np.empty(0))  # in one count
         spent += ahead.pop(camera) + library.misses - before
-        best_trial = int(np.argmin(scores)) if scores else -1
+        best_trial = int(np.argmin(scores)) if len(scores) else -1
         if best_trial >= 0 and scores[best_trial] < best - 1e-12:
-            x, best, stalled = trials[best_trial], scores[best_trial], 0
+            x, best, stalled = trials[best_trial], float(scores[best_trial]), 0
             scorer = MoveScorer(problem, x)
         else:
             stalled += 1

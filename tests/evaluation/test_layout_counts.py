@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_occl.evaluation.layout_counts import LayoutCounts
+from drake_occl.evaluation.layout_counts import LayoutCounts, frustum_overlaps
 from drake_occl.evaluation.layout_queries import (
     VoxelWeights,
     layout_volumes,
@@ -12,7 +12,7 @@ from drake_occl.evaluation.layout_queries import (
 )
 from drake_occl.evaluation.visibility_library import VisibilityLibrary
 from drake_occl.evaluation.visibility_sets import CameraVisibility
-from drake_occl.evaluation.voxel_bitsets import word_count
+from drake_occl.evaluation.voxel_bitsets import pack, unpack, word_count
 from drake_occl.optimization.camera_encoding import layout_from_vector
 from drake_occl.perception.voxel_grid import VoxelGrid
 
@@ -77,6 +77,49 @@ def test_moved_and_added_cameras_count_as_a_full_count(seed):
     with pytest.raises(ValueError, match="levels"):
         counts.moved_ratios(library, -1, 0, region, region_weights, poses, 4)
 
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_sole_sets_overlaps_and_changes_are_those_of_the_voxels_counts(seed):
+    """Against per-voxel camera counts: sole_sets holds the voxels one camera alone
+    covers, frustum_overlaps how many of them each frustum holds, changed_since where
+    two layouts' counts below the top level differ."""
+    grid = VoxelGrid([0, 0, 0], [1.03, 0.5, 0.47], 0.02)
+    words, n = word_count(grid.count), grid.count
+    rng = np.random.default_rng(seed)
+    library = random_library(grid, 9, rng)
+
+    def covered(slot, pose):
+        return unpack(library.row(slot, 1 + pose), n)
+
+    def count(layout, pose):
+        return sum((covered(int(s), pose).astype(int) for s in layout), np.zeros(n, int))
+
+    layout = np.array([0, 1, 2, 3])  # distinct cameras (slots 4-7 repeat them)
+    old = int(layout[np.argmax(library.length[layout])])
+    counts = LayoutCounts(library, layout, 3, POSES, words)
+    poses = np.array([0, 2])
+    first, sole = counts.sole_sets(library, old, poses)
+    assert sole.shape == (2, int(library.length[old]))
+    for k, pose in enumerate(poses):
+        expected = np.zeros(words, dtype=np.uint64)
+        expected[first:first + sole.shape[1]] = sole[k]
+        alone = covered(old, pose) & (count(layout, pose) == 1)
+        assert np.array_equal(unpack(expected, n), alone) and alone.any()
+        overlaps = frustum_overlaps(library, first, sole, np.arange(9))[:, k]
+        assert np.array_equal(overlaps, [np.count_nonzero(alone & unpack(library.row(c, 0), n))
+                                         for c in range(9)])
+    moved = np.array([*layout[layout != old][:2], old, 8])
+    other = LayoutCounts(library, moved, 3, POSES, words)
+    changed = other.changed_since(counts)
+    expected = np.zeros(n, dtype=bool)
+    for pose in range(POSES):
+        for level in (1, 2):  # the levels below the top (3 cameras)
+            expected |= ((count(layout, pose) >= level)
+                         != (count(moved, pose) >= level))
+    assert np.array_equal(unpack(changed, n), expected) and expected.any()
+    assert not counts.changed_since(counts).any()
+    assert np.array_equal(pack(expected), changed)
 
 def test_a_move_between_blocks_far_apart_counts_only_their_words():
     """Two narrow blocks at the grid's ends, a region in the gap between them and one

@@ -9,15 +9,13 @@ from drake_occl.evaluation.visibility_library import camera_key
 from drake_occl.optimization import layout_search
 from drake_occl.optimization.camera_encoding import camera_distances, layout_from_vector
 from drake_occl.optimization.layout_search import (
-    SCREEN_TOLERANCE,
-    MoveScorer,
     candidate_cameras,
-    chebyshev_score,
     greedy_swap,
     refine,
     relocated,
     swap_search,
 )
+from drake_occl.optimization.move_scoring import SCREEN_TOLERANCE, MoveScorer, chebyshev_score
 from drake_occl.optimization.placement import CameraPlacementProblem
 from tests.cells import load_tool
 
@@ -230,32 +228,51 @@ def test_seeding_from_more_candidates_than_the_library_holds_picks_the_same(prob
     assert small.library.nbytes <= small.library.max_bytes
 
 
-def test_screened_scores_lie_within_the_tolerance_and_count_where_frusta_meet(line_problem):
+def test_screens_lie_within_the_tolerance_where_frusta_do_not_meet_and_bound_the_rest(
+        line_problem):
     problem, candidates = line_problem
     cameras = layout_from_vector(problem.placement, candidates.ravel()).cameras
     base = [0, 1, 6, 11]  # both ends looking down, two on the rim
-    scorer = MoveScorer(problem, np.concatenate(candidates[base]), np.array([1.0, 0.5, 0.5]))
+    weights = np.array([1.0, 0.5, 0.5])
+    scorer = MoveScorer(problem, np.concatenate(candidates[base]), weights)
+    threshold = chebyshev_score(*problem.objectives_of(
+        layout_from_vector(problem.placement, np.concatenate(candidates[base]))), weights)
+    pruned = 0
     for index in (0, 1, 2, 4):  # an end moved, the other end moved, a rim one, one added
-        screened, exact = scorer.screen(index, cameras)
+        screened, exact, lower = scorer.screen(index, cameras)
         counted = scorer.scores(index, cameras)
+        known = np.isfinite(screened)
         assert np.array_equal(screened[exact], counted[exact])
-        assert np.abs(screened - counted).max() <= SCREEN_TOLERANCE
+        assert np.abs(screened[known] - counted[known]).max() <= SCREEN_TOLERANCE
+        assert np.all(lower <= counted)
         assert len(set(counted.tolist())) > 8  # the trials differ: the test could fail
-        if index < 2:  # counted where the frusta share a voxel: the camera's own, its end's
-            assert exact[base[index]] and exact[2 + index] and not exact[3 - index]
-    # A base one swap away at the first end keeps what the other end's cameras add.
-    after = MoveScorer(problem, np.concatenate(candidates[[2, 1, 6, 11]]),
-                       np.array([1.0, 0.5, 0.5]), scorer)
-    assert camera_key(cameras[3]) in after._gains and camera_key(cameras[2]) not in after._gains
-    screened, exact = after.screen(1, cameras)
-    assert np.abs(screened - after.scores(1, cameras)).max() <= SCREEN_TOLERANCE
-    assert not exact.all()
+        pruned += int(np.sum(~known & (lower >= threshold)))
+        if index < 2:  # bounded where the frusta share a voxel: the camera's own, its end's
+            assert not known[base[index]] and not known[2 + index] and known[3 - index]
+        else:
+            assert known.any()
+    assert pruned  # some trial is left uncounted by its bound alone
+    # A base one swap away at the first end keeps what the other end's cameras add as
+    # it was, and what the first end's add up to a slack: bounds still, exact once counted.
+    after = MoveScorer(problem, np.concatenate(candidates[[2, 1, 6, 11]]), weights, scorer)
+    assert after._gains[camera_key(cameras[3])][2] is None
+    assert after._gains[camera_key(cameras[0])][2] is not None
+    for threshold in (-np.inf, np.inf):  # the slack kept, then counted again
+        screened, exact, lower = after.screen(1, cameras, threshold)
+        counted = after.scores(1, cameras)
+        known = np.isfinite(screened)
+        assert np.all(np.abs(screened[known] - counted[known]) <= SCREEN_TOLERANCE)
+        assert np.all(lower <= counted) and not exact.any()
+        assert known[0] == (threshold == np.inf)
 
 
 def test_seeding_on_a_line_picks_as_with_every_trial_counted(line_problem, monkeypatch):
     problem, candidates = line_problem
     expected = greedy_swap(problem, candidates, 4, np.array([0.5, 1.0, 0.5]))
-    monkeypatch.setattr(MoveScorer, "screen", lambda self, index, cameras: (
-        self.scores(index, cameras), np.ones(len(cameras), dtype=bool)))
+    def counted(self, index, cameras, threshold=np.inf):
+        scores = self.scores(index, cameras)
+        return scores, np.ones(len(cameras), dtype=bool), scores
+
+    monkeypatch.setattr(MoveScorer, "screen", counted)
     assert np.array_equal(greedy_swap(problem, candidates, 4, np.array([0.5, 1.0, 0.5])),
                           expected)
