@@ -114,14 +114,18 @@ class MoveEvaluator:
                 columns.append(ratios)
         return np.concatenate(columns, axis=1)
 
+    def pose_indices(self, names: Collection[str] | None = None) -> np.ndarray:
+        """(K,) int64: the poses of the pose sets ``names``, ascending."""
+        return np.unique(np.concatenate([pose_set.indices
+                                         for pose_set in self.evaluator.pose_sets(names)]))
+
     def sole_sets(self, counts: LayoutCounts, cameras: Sequence[CameraPose], index: int,
                   names: Collection[str] | None = None) -> tuple[int, np.ndarray, np.ndarray]:
         """LayoutCounts.sole_sets of camera ``index`` of the counted layout ``cameras``
         on the poses of the pose sets ``names``: (first, (K, n) uint64 words, (K,) int64
         those poses' indices, ascending)."""
         library = self.evaluator.library
-        poses = np.unique(np.concatenate([pose_set.indices
-                                          for pose_set in self.evaluator.pose_sets(names)]))
+        poses = self.pose_indices(names)
         first, words = counts.sole_sets(
             library, int(library.slots(cameras[index:index + 1])[0]), poses)
         return first, words, poses

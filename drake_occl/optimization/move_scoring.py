@@ -238,8 +238,7 @@ class MoveScorer:
         gains = dict(kept)
         if changed.any():
             names = self.problem.scenario_names
-            poses = np.unique(np.concatenate([
-                pose_set.indices for pose_set in self.problem.evaluator.pose_sets(names)]))
+            poses = self.moves.pose_indices(names)
             moved = [kept[k] for k in np.flatnonzero(changed)]
             slacks = self.moves.interaction_bounds(
                 (0, counts.lost_since(self.counts, poses), poses),
