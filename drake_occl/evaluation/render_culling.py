@@ -1,9 +1,10 @@
 """Renders without the bodies no camera of a batch can see.
 
-VTK draws every geometry inside a camera's frustum up to the far clipping plane,
-which lies far beyond the depth range; in a line of cells a camera's frustum holds
-the geometry of cells whose depth reads "too far" anyway, and drawing it doubles
-the cost of a render. A body that FrustumBodies finds outside the frustum (up to
+Posing the robots moves every geometry the renderer holds, and VTK tests and draws
+each one against the camera's view volume, which ends at the far clipping plane (just
+past the depth range: cell_diagram.FAR_CLIPPING); in a line of cells a camera's view
+holds the geometry of cells it cannot see at all (with every body shown, a 3-cell
+line's image took 1.13 times as long as culled, 12 cameras on 7 poses). A body that FrustumBodies finds outside the frustum (up to
 the depth range) in every pose can add nothing to the depth image: it is in front
 of no geometry that is in range. So :class:`RenderCulling` takes the perception
 role of those bodies' geometries away in the rendering context while a batch of

@@ -47,6 +47,10 @@ from drake_occl.perception.scenario_sensors import Sensor, scenario_sensor
 
 # The LCM that publishes nothing: the cameras' images stay in the diagram.
 _NO_LCM = "memq://null"
+# A sensor's far clipping plane lies this factor past its depth range (Drake's
+# CameraConfig default lies at 500 m): geometry beyond the range reads "too far"
+# whatever it is, and VTK then does not rasterize it.
+FAR_CLIPPING = 1.01
 
 
 @dataclasses.dataclass
@@ -237,8 +241,13 @@ def add_sensor(builder: DiagramBuilder, camera: CameraConfig, camera_name: str,
     """Adds one camera's ``RgbdSensor`` (named ``sensor_name(camera_name)``) by Drake's
     ``ApplyCameraConfig`` from a sensor's ``camera`` config, its body frame
     B at ``X_WB`` in the world (the identity by default: poses are set later), no
-    LCM publishing; returns it. The first camera adds the renderer to ``scene_graph``."""
+    LCM publishing; returns it. The first camera adds the renderer to ``scene_graph``.
+    The far clipping plane is put at FAR_CLIPPING times the depth range where it lies
+    farther (the color image, if any, ends there too): on the 6-cell line that takes a
+    fifth off a depth image, a tenth in the default cell, and a surface's depth moves
+    by at most a float32 ulp (the depth buffer's precision grows)."""
     config = copy.copy(camera)
+    config.clipping_far = min(config.clipping_far, FAR_CLIPPING * config.z_far)
     config.name = camera_name
     config.depth = True
     config.output_delay = 0.0  # a plain RgbdSensor: the detector samples at its own rate
