@@ -68,3 +68,15 @@ def test_cameras_may_take_the_names_of_the_diagrams_systems(load_cell, cell_yaml
     reserved = labels(["occlusion_detector", "plant", "scene_graph"])
     np.testing.assert_array_equal(reserved, labels(["a", "b", "c"]))
     assert (reserved == 2).any()  # some voxels covered
+
+
+@pytest.mark.parametrize("distance, seen", [(4.98, True), (5.02, False), (5.2, False)])
+def test_the_far_clipping_plane_lies_just_past_the_depth_range(cell, distance, seen):
+    """z_far is 5 m: a face 4.98 m away reads its depth, one past the range reads too far
+    whether the clipping plane (5.05 m) cuts it or not."""
+    context = cell.create_context()
+    cell.set_camera_poses(context, [camera_pose_in_world([-distance - 0.4, 0, TOP / 2], 0, 0)] * 2)
+    depth = cell.render_depth(context, 0)[240, 320]
+    assert depth == pytest.approx(distance, abs=1e-3) if seen else np.isinf(depth)
+    sensor = cell.diagram.GetSubsystemByName(cell.sensors[0].get_name())
+    assert sensor.default_depth_render_camera().core().clipping().far() == pytest.approx(5.05)
