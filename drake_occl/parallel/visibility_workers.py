@@ -69,6 +69,13 @@ def _pool_init(spec):
     # would start a thread per core too, and the oversubscribed cores render slower
     # (tools/bench_optimize.py). A value the user set stands.
     os.environ.setdefault("LP_NUM_THREADS", "1")
+    # So would numba's parallel loops (a camera's voxel projection): a loop waits for its
+    # last thread, and on a core another worker holds that is a time slice. The spawned
+    # process imported numba already (the main module comes first), so the variable
+    # would come too late: the threads are set here, where the user set none.
+    if "NUMBA_NUM_THREADS" not in os.environ:
+        import numba
+        numba.set_num_threads(1)
 
 
 def _pool_compute(cameras):

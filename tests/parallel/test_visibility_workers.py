@@ -2,6 +2,7 @@
 main process's alone; a line's library on Dask."""
 
 import dataclasses
+import multiprocessing
 import os
 import re
 import signal
@@ -9,6 +10,7 @@ import subprocess
 import sys
 import time
 
+import numba
 import numpy as np
 import psutil
 import pytest
@@ -21,7 +23,7 @@ from drake_occl.optimization.layout_optimization import run_optimization
 from drake_occl.optimization.layout_search import candidate_cameras
 from drake_occl.optimization.placement import CameraPlacementProblem
 from drake_occl.parallel.scenario_bundle import bundle_scenario
-from drake_occl.parallel.visibility_workers import VisibilityWorkers
+from drake_occl.parallel.visibility_workers import VisibilityWorkers, _pool_init
 from tests.cells import SCENARIO, load_tool
 
 
@@ -159,3 +161,13 @@ def test_a_lines_library_rendered_on_a_dask_cluster_gives_the_in_process_front(t
     counts = ("renders", "renders_reused")
     assert [there["renders"][k] for k in counts] == [here["renders"][k] for k in counts]
     assert there["renders"]["render_s"] > 0 and here["renders"]["render_s"] > 0
+
+
+@pytest.mark.parametrize("environment, threads", [({}, 1), ({"NUMBA_NUM_THREADS": "2"}, 2)])
+def test_a_pool_worker_runs_numba_on_one_thread_unless_told(monkeypatch, environment, threads):
+    """A worker per core: numba's parallel loops in each would oversubscribe the cores."""
+    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
+    for key, value in environment.items():
+        monkeypatch.setenv(key, value)
+    with multiprocessing.get_context("spawn").Pool(1, _pool_init, (None,)) as pool:
+        assert pool.apply(numba.get_num_threads) == threads
