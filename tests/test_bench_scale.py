@@ -132,3 +132,11 @@ def test_the_stages_are_read_from_the_progress_lines_and_the_history():
     assert bench.stage_times(log, history, 120.0) == {
         "library": 11.0, "seeding": 65.0, "refinement": 10.0, "nsga2": 19.5, "rest": 14.5}
     assert bench.stage_times("", "generation,elapsed_s\n", 5.0)["rest"] == 5.0
+
+
+def test_the_table_gives_the_stages_in_the_order_of_its_header():
+    bench = load_tool("bench_scale")
+    stages = {"library": 11.0, "seeding": 65.0, "refinement": 10.0, "nsga2": 19.5, "rest": 14.5}
+    text = bench.figures_table([dict(row(1, 0.05, 60.0), stages_s=stages)])
+    assert "library / seeding / NSGA-II / refinement / rest" in text
+    assert "| 11 / 65 / 20 / 10 / 14 s |" in text  # NSGA-II 19.5 s, the refinement 10 s

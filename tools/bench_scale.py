@@ -125,6 +125,8 @@ def warm_up(folder: Path, workers: int) -> None:
 STAGE_LINES = {"library": r"^candidate library: .* in (\d+):(\d\d):(\d\d) ",
                "seeding": r"^greedy-and-swap seed .* in (\d+):(\d\d):(\d\d)$",
                "refinement": r"^refined start \d+ \(\d+ cameras in (\d+):(\d\d):(\d\d)\)"}
+# The stages in the order a run goes through them, as the table's column names them.
+STAGES = ("library", "seeding", "nsga2", "refinement", "rest")
 
 
 def stage_times(log: str, history: str, wall: float) -> dict[str, float]:
@@ -203,7 +205,7 @@ def figures_table(rows: list[dict]) -> str:
           f"{r['population']} x {r['generations']}", str(r["cameras"]),
           f"{r['seed']}, {r['caches']}" if "caches" in r else "not recorded",
           f"{r['wall_s']:.0f} s",
-          " / ".join(f"{v:.0f}" for v in r["stages_s"].values()) + " s"
+          " / ".join(f"{r['stages_s'][stage]:.0f}" for stage in STAGES) + " s"
           if "stages_s" in r else "not measured",
           f"{r['cpu_s']:.0f} s ({r['render_s']:.0f} s)" if "cpu_s" in r else "not measured",
           f"{r['cameras_rendered']:,}",
