@@ -4,16 +4,16 @@ Posing the robots moves every geometry the renderer holds, and VTK tests and dra
 each one against the camera's view volume, which ends at the far clipping plane (just
 past the depth range: cell_diagram.FAR_CLIPPING); in a line of cells a camera's view
 holds the geometry of cells it cannot see at all (with every body shown, a 3-cell
-line's image took 1.13 times as long as culled, 12 cameras on 7 poses). A body that FrustumBodies finds outside the frustum (up to
-the depth range) in every pose can add nothing to the depth image: it is in front
-of no geometry that is in range. So :class:`RenderCulling` takes the perception
-role of those bodies' geometries away in the rendering context while a batch of
-cameras renders, and gives it back afterwards; the depth images are the same, bit
-for bit (tests/evaluation/test_render_culling.py). A body given its role back is drawn
-after the others: where two geometries' visible faces lie in one plane over the same
-pixels (z-fighting), the order could pick the other face's depth in the last bits; the
-cells here have no such faces, and the tests compare renders after a cull with those
-before any.
+line's image took 1.13 times as long as culled, 12 cameras on 7 poses). A body that
+FrustumBodies finds outside the frustum (up to the depth range) in every pose can add
+nothing to the depth image: it is in front of no geometry that is in range. So
+:class:`RenderCulling` takes the perception role of those bodies' geometries away in
+the rendering context while a batch of cameras renders, and gives it back afterwards;
+the depth images are the same, bit for bit (tests/evaluation/test_render_culling.py).
+A body given its role back is drawn after the others: where two geometries' visible
+faces lie in one plane over the same pixels (z-fighting), the order could pick the
+other face's depth in the last bits; the cells here have no such faces, and the tests
+compare renders after a cull with those before any.
 """
 
 from __future__ import annotations
