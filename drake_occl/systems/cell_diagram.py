@@ -243,9 +243,9 @@ def add_sensor(builder: DiagramBuilder, camera: CameraConfig, camera_name: str,
     B at ``X_WB`` in the world (the identity by default: poses are set later), no
     LCM publishing; returns it. The first camera adds the renderer to ``scene_graph``.
     The far clipping plane is put at FAR_CLIPPING times the depth range where it lies
-    farther (the color image, if any, ends there too): on the 6-cell line that takes a
-    fifth off a depth image, a tenth in the default cell, and a surface's depth moves
-    by at most a float32 ulp (the depth buffer's precision grows)."""
+    farther (the color image, if any, ends there too): on a 3-cell line that took 15 %
+    off a culled depth image (25 % with every body shown), 8-12 % in the default cell,
+    and a surface's depth moves by at most a float32 ulp."""
     config = copy.copy(camera)
     config.clipping_far = min(config.clipping_far, FAR_CLIPPING * config.z_far)
     config.name = camera_name
