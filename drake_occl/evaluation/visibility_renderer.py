@@ -148,8 +148,8 @@ class VisibilityRenderer:
         (:meth:`windows`, in pieces of at most :attr:`chunk_cameras`) and pose by
         pose with each pose's robots posed once per window, and without the bodies no
         camera of the window can see (RenderCulling). Posing the robots moves every
-        geometry in the renderer, and VTK draws geometry far beyond the depth range:
-        in a line of cells both cost more than the render itself. The bodies that
+        geometry in the renderer, and VTK tests and draws each one in the view volume:
+        in a line of cells that holds cells the camera cannot see. The bodies that
         stand still are drawn once per camera (:meth:`_still_images`). The images are
         the same as camera by camera with every body."""
         cameras = list(cameras)
