@@ -148,9 +148,12 @@ class MoveEvaluator:
         union = np.bitwise_or.reduce(words, axis=0) if len(words) else words.sum(axis=0)
         inside = []  # per region: its sole voxels (S,), and (L, S) which frusta hold them
         for _, region_indices, _, min_cameras in evaluator.regions:
-            sole_voxels = np.flatnonzero(_bits_at(first, union, region_indices))
-            inside.append((sole_voxels, None if min_cameras > 1 else
-                           _bits_at_many(library, slots, region_indices[sole_voxels])))
+            sole_voxels = np.flatnonzero(_bits_at(
+                union, np.zeros(1, np.int64), np.array([first]), np.array([len(union)]),
+                region_indices)[0])
+            inside.append((sole_voxels, None if min_cameras > 1 else _bits_at(
+                library.arena, *library.blocks(np.asarray(slots, dtype=np.int64)),
+                region_indices[sole_voxels]).astype(float)))
         columns = []
         for pose_set in evaluator.pose_sets(names):
             shape = (len(trials), len(pose_set.poses))
@@ -184,23 +187,15 @@ class MoveEvaluator:
         return uncovered, critical
 
 
-def _bits_at(first: int, words: np.ndarray, indices: np.ndarray) -> np.ndarray:
-    """(R,) bool: whether the set ``words`` (n,) uint64 over the grid's words [first,
-    first + n) holds each voxel of ``indices`` (R,) int64."""
-    w = (np.asarray(indices, dtype=np.int64) >> 6) - first
-    inside = (w >= 0) & (w < len(words))
-    bits = np.zeros(len(w), dtype=np.uint64)
-    bits[inside] = words[w[inside]] >> (np.asarray(indices)[inside] & 63).astype(np.uint64)
-    return (bits & np.uint64(1)).astype(bool)
-
-
-def _bits_at_many(library, slots: np.ndarray, indices: np.ndarray) -> np.ndarray:
-    """(L, R) float64 0 or 1: whether the frustum of each camera in ``slots`` (L,) int64
-    holds each voxel of ``indices`` (R,) int64."""
-    offsets, firsts, lengths = library.blocks(np.asarray(slots, dtype=np.int64))
+def _bits_at(words: np.ndarray, offsets: np.ndarray, firsts: np.ndarray, lengths: np.ndarray,
+             indices: np.ndarray) -> np.ndarray:
+    """(L, R) bool: whether set l, the words ``words[offsets[l]:offsets[l] + lengths[l]]``
+    (uint64) over the grid's words [firsts[l], firsts[l] + lengths[l]), holds each voxel
+    of ``indices`` (R,) int64 (each (L,) int64: a library's blocks, or one set)."""
     indices = np.asarray(indices, dtype=np.int64)
     w = (indices >> 6)[None, :] - firsts[:, None]
     inside = (w >= 0) & (w < lengths[:, None])
-    words = library.arena[np.where(inside, offsets[:, None] + w, 0)]
-    bits = (words >> (indices & 63).astype(np.uint64)[None, :]) & np.uint64(1)
-    return (inside & (bits > 0)).astype(float)
+    if not len(words):  # no words: no voxel held (and none to index)
+        return inside
+    held = words[np.where(inside, offsets[:, None] + w, 0)]
+    return inside & (((held >> (indices & 63).astype(np.uint64)[None, :]) & np.uint64(1)) > 0)
