@@ -2,9 +2,18 @@
 library (``optimizer.densify_cameras`` in all), DENSIFY_ROUNDS times during the run,
 each third of the rounds closer, so that the offspring, moved to the nearest library
 camera, can come nearer the optimum than the first library's spacing allows.
+
+A round is left out, its cameras not rendered, where the front has not moved over
+the last STALE_ROUNDS rounds' generations (the same best figures and hypervolume):
+NSGA-II then found no use for the neighbours added before, and more of them around
+the same layouts would not be used either. On a line of cells that is the rule (the
+seeds hold the front, NSGA-II's offspring of 24 cameras fall behind them, and the
+refinement does the line's work: docs/performance.md); in the default cell the front
+moves between rounds and every round is rendered.
 """
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from pymoo.core.algorithm import Algorithm
@@ -17,6 +26,8 @@ from drake_occl.optimization.placement import CameraPlacementProblem
 
 # The library grows this many times during NSGA-II, with neighbours closer each third.
 DENSIFY_ROUNDS = 10
+# A round is left out where the front has not moved since this many rounds before.
+STALE_ROUNDS = 2
 
 
 def densify_generations(generations: int) -> list[int]:
@@ -27,14 +38,24 @@ def densify_generations(generations: int) -> list[int]:
 
 
 def densify(problem: CameraPlacementProblem, algorithm: Algorithm, config: OptimizerConfig,
-            generation: int, progress: Callable[[str], None]) -> None:
+            generation: int, progress: Callable[[str], None],
+            history: Sequence[Mapping[str, Any]] = (),
+            figures: Mapping[str, float] | None = None) -> None:
     """Adds neighbours of the best layouts' cameras to NSGA-II's library, rendered in
-    one batch, after each of the densify_generations."""
+    one batch, after each of the densify_generations, unless the front is stale.
+    ``history``: the rows of the generations before this one (run_progress.history_row);
+    ``figures``: this generation's front figures (run_progress.front_figures); without
+    them every round is rendered."""
     when = densify_generations(config.generations)
     rounds = len(when)
     if not config.budget("densify_cameras") or generation not in when:
         return
     round_index = when.index(generation)
+    since = front_stale_since(when, round_index, history, figures)
+    if since is not None:
+        progress(f"library: not grown after generation {generation}, the front has not "
+                 f"moved since generation {since}")
+        return
     ranked = sorted(algorithm.pop, key=lambda ind: member_score(problem, ind))
     cameras = np.concatenate([np.asarray(ind.X, float).reshape(-1, problem.width)
                               for ind in ranked])
@@ -47,6 +68,21 @@ def densify(problem: CameraPlacementProblem, algorithm: Algorithm, config: Optim
     problem.evaluator.library.ensure(problem.layout(new.ravel()).cameras)
     progress(f"library: {len(new)} cameras added next to the best layouts' (steps x{scale:g}), "
              f"{len(algorithm.repair.cameras)} in all")
+
+
+def front_stale_since(when: Sequence[int], round_index: int,
+                      history: Sequence[Mapping[str, Any]],
+                      figures: Mapping[str, float] | None) -> int | None:
+    """The generation STALE_ROUNDS rounds before round ``round_index`` (of the
+    generations ``when``) where the front's ``figures`` now are those of its history
+    row (history[g - 1] is generation g's), so the round is left out; None where the
+    front moved (a NaN figure, no feasible layout, counts as moved), for the first
+    STALE_ROUNDS rounds, and without ``figures``."""
+    if figures is None or round_index < STALE_ROUNDS:
+        return None
+    since = when[round_index - STALE_ROUNDS]
+    row = history[since - 1]
+    return since if all(row.get(key) == value for key, value in figures.items()) else None
 
 
 def member_score(problem: CameraPlacementProblem, individual: Individual) -> float:

@@ -14,7 +14,8 @@ stages, every one on the same cached per-camera visibilities
 3. NSGA-II (a GA for one scenario) with the paper's operators, its offspring
    moved to the nearest library cameras (NearestCandidate), so that a generation
    renders nothing; ten times during the run the library grows by neighbours of
-   the best layouts' cameras (``optimizer.densify_cameras`` in all,
+   the best layouts' cameras (``optimizer.densify_cameras`` in all, a round left
+   out where the front has not moved for two rounds,
    :mod:`~drake_occl.optimization.densify`);
 4. refinement: a pattern search moves one camera of a layout at a time, anywhere,
    rendering only the moved camera, from one basin after another (the
@@ -84,6 +85,7 @@ from drake_occl.optimization.run_progress import (
     FINITE_HISTORY_COLUMNS,
     RunClock,
     budgets_line,
+    front_figures,
     history_columns,
     history_csv,
     history_row,
@@ -265,12 +267,13 @@ def _run(session, config, scaled, settings, progress, manual, folder, checkpoint
         generation_started = time.monotonic()
         algorithm.next()
         misses_before, densify_started = library.misses, time.monotonic()
-        densify(problem, algorithm, config, len(history) + 1, progress)
+        figures = front_figures(algorithm, problem)
+        densify(problem, algorithm, config, len(history) + 1, progress, history, figures)
         history.append(history_row(
             algorithm, problem, len(history) + 1,
             elapsed_before + time.monotonic() - started,
             checkpoint_rendered + library.misses - rendered,
-            checkpoint_reused + session.evaluator.renders_reused - reused))
+            checkpoint_reused + session.evaluator.renders_reused - reused, figures))
         folder.save(algorithm, history, extra={"library": algorithm.repair.cameras})
         clock.generation(time.monotonic() - generation_started,
                          library.misses - misses_before, time.monotonic() - densify_started)

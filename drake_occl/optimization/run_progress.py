@@ -48,23 +48,35 @@ def history_columns(names: Sequence[str], unit: str = "pct") -> tuple[str, ...]:
 
 
 def history_row(algorithm: Algorithm, problem: CameraPlacementProblem, generation: int,
-                elapsed: float, rendered: int, reused: int) -> dict[str, Any]:
-    """The history's row of ``generation``: its counters, the best figure per
-    objective (history_columns) and the hypervolume of the feasible front."""
-    # algorithm.opt: the feasible non-dominated solutions (the least infeasible if none).
-    feasible = [ind for ind in algorithm.opt if ind.feas]
+                elapsed: float, rendered: int, reused: int,
+                figures: dict[str, float] | None = None) -> dict[str, Any]:
+    """The history's row of ``generation``: its counters and the front's figures
+    (front_figures, computed here unless given)."""
+    return {"generation": generation, "evaluations": algorithm.evaluator.n_eval,
+            "elapsed_s": round(elapsed, 3), "feasible_front": len(_feasible(algorithm)),
+            "cameras_rendered": rendered, "renders_reused": reused,
+            **(front_figures(algorithm, problem) if figures is None else figures)}
+
+
+def front_figures(algorithm: Algorithm, problem: CameraPlacementProblem) -> dict[str, float]:
+    """The feasible front's best figure per objective (history_columns), its least
+    cost where the cost is an objective, and its hypervolume."""
+    feasible = _feasible(algorithm)
     F = problem.coverage(np.array([ind.F for ind in feasible]).reshape(-1, problem.n_obj))
-    row = {"generation": generation, "evaluations": algorithm.evaluator.n_eval,
-           "elapsed_s": round(elapsed, 3), "feasible_front": len(feasible),
-           "cameras_rendered": rendered, "renders_reused": reused}
-    for k, name in enumerate(problem.objective_names):
-        row[f"best_{name}_{problem.unit}"] = float(F[:, k].min()) if len(F) else float("nan")
+    figures = {f"best_{name}_{problem.unit}": float(F[:, k].min()) if len(F) else float("nan")
+               for k, name in enumerate(problem.objective_names)}
     if problem.has_cost:
         costs = [float(ind.F[-1]) for ind in feasible]
-        row["best_cost_usd"] = min(costs) if costs else float("nan")
+        figures["best_cost_usd"] = min(costs) if costs else float("nan")
     # Of the objectives without the cost: it has no common reference point with them.
-    row["hypervolume"] = float(HV(ref_point=problem.reference_point)(F)) if len(F) else 0.0
-    return row
+    figures["hypervolume"] = float(HV(ref_point=problem.reference_point)(F)) if len(F) else 0.0
+    return figures
+
+
+def _feasible(algorithm: Algorithm) -> list:
+    """algorithm.opt's feasible members (opt: the non-dominated solutions, the least
+    infeasible where none is feasible)."""
+    return [ind for ind in algorithm.opt if ind.feas]
 
 
 def progress_line(history: Sequence[dict[str, Any]], generations: int, clock: RunClock,
@@ -85,7 +97,9 @@ class RunClock:
     to render (library, densify rounds, refinement budget) at the measured seconds
     per rendered camera, plus the NSGA-II generations left at their measured
     seconds apart from rendering. Stages report what they took (``rendered``,
-    ``generation``); ``remaining`` is "?" until a rate is measured."""
+    ``generation``); ``remaining`` is "?" until a rate is measured. After a densify
+    round that rendered nothing (left out: its front stood still) the rounds left are
+    counted as left out too, until one renders again."""
 
     def __init__(self, config: OptimizerConfig, library_rendered: bool = False,
                  generations_done: int = 0) -> None:
@@ -95,6 +109,7 @@ class RunClock:
         self.generations_done = generations_done
         self.render_s, self.renders = 0.0, 0
         self.search_s, self.searched = 0.0, 0
+        self.densify_stale = False
 
     def rendered(self, count: int, seconds: float) -> None:
         """``count`` cameras rendered in ``seconds``."""
@@ -105,6 +120,8 @@ class RunClock:
         """One generation done in ``seconds``, of which ``render_seconds`` went to
         the ``rendered`` cameras of its densify round."""
         self.generations_done += 1
+        if self.generations_done in densify_generations(self.config.generations):
+            self.densify_stale = rendered == 0
         self.rendered(rendered, render_seconds)
         self.search_s += seconds - render_seconds
         self.searched += 1
@@ -114,7 +131,8 @@ class RunClock:
         no generation was measured."""
         config = self.config
         when = densify_generations(config.generations)
-        densify_left = (config.budget("densify_cameras") // len(when)) * sum(
+        densify_left = 0 if self.densify_stale else (
+            config.budget("densify_cameras") // len(when)) * sum(
             w > self.generations_done for w in when)
         cameras = self.library_left + densify_left + self.refine_left
         generations = config.generations - self.generations_done

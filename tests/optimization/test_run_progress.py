@@ -56,3 +56,20 @@ def test_the_clock_and_the_densify_schedule():
     assert clock.remaining() == "~0:00:20 + NSGA-II"  # the refinement's 10 cameras
     clock.generation(5.0, 0, 0.0)
     assert clock.remaining() == "~0:00:25"  # and one more generation of 5 s
+
+
+def test_the_clock_counts_no_densify_rounds_while_they_are_left_out():
+    from drake_occl.config.optimizer_config import OptimizerConfig
+    from drake_occl.optimization.run_progress import RunClock
+    config = OptimizerConfig(population=4, generations=4, candidates=10, densify_cameras=20,
+                             refine_cameras=10)  # a round each generation, 5 cameras each
+    clock = RunClock(config)
+    clock.rendered(10, 10.0)  # 1 s a camera
+    clock.library_left = 0
+    assert clock.remaining() == "~0:00:30 + NSGA-II"  # 4 rounds of 5 and 10 to refine
+    clock.generation(5.0, 5, 5.0)  # a round rendered: 3 rounds left
+    assert clock.remaining() == "~0:00:25"
+    clock.generation(0.0, 0, 0.0)  # left out: so are the next ones, as it stands
+    assert clock.remaining() == "~0:00:10"
+    clock.generation(5.0, 5, 5.0)  # the front moved again: 1 round left
+    assert clock.remaining() == "~0:00:15"

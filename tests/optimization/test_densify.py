@@ -1,0 +1,49 @@
+"""densify: the library grows around the front's cameras while the front moves."""
+
+import csv
+import io
+import math
+
+from drake_occl.optimization.densify import STALE_ROUNDS, densify_generations, front_stale_since
+from tests.optimization.runs import optimize
+
+
+def figures(hypervolume, best=2.5):
+    return {"best_ready_pct": best, "hypervolume": hypervolume}
+
+
+def test_a_round_is_left_out_where_the_front_stood_still_for_two_rounds():
+    when = [2, 4, 6, 8]
+    # history[g - 1] is generation g's row: the front moves in generation 5.
+    history = [figures(10.0)] * 4 + [figures(11.0)] * 3
+    assert STALE_ROUNDS == 2
+    for first in range(STALE_ROUNDS):  # never before there are two rounds to look back on
+        assert front_stale_since(when, first, history[:when[first] - 1], figures(10.0)) is None
+    assert front_stale_since(when, 2, history[:5], figures(10.0)) == 2  # as in generation 2
+    assert front_stale_since(when, 3, history[:7], figures(11.0)) is None  # moved since 4
+    assert front_stale_since(when, 2, history[:5], figures(10.0, best=2.4)) is None
+    assert front_stale_since(when, 2, history[:5], figures(math.nan)) is None  # no feasible one
+    assert front_stale_since(when, 2, history[:5], None) is None
+
+
+def test_a_run_renders_the_rounds_whose_front_moved(small_cell, tmp_path):
+    lines = []
+    optimize(small_cell, tmp_path / "run", progress=lines.append, population=4, generations=10, seed=0,
+             candidates=12, densify_cameras=40, refine_cameras=0)
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "run" / "history.csv").read_text())))
+    keys = [key for key in rows[0] if key.startswith("best_") or key == "hypervolume"]
+    front = [tuple(float(row[key]) for key in keys) for row in rows]
+    rendered = [int(row["cameras_rendered"]) for row in rows]
+    when = densify_generations(10)
+    left_out = []
+    for k, generation in enumerate(when):
+        if generation == 1:  # its growth joins the first library's in the row
+            continue
+        grown = rendered[generation - 1] - rendered[generation - 2]
+        stale = k >= STALE_ROUNDS and front[generation - 1] == front[when[k - STALE_ROUNDS] - 1]
+        assert (grown == 0) == stale, (generation, grown, stale)
+        if stale:
+            left_out.append(f"library: not grown after generation {generation}, the front has "
+                            f"not moved since generation {when[k - STALE_ROUNDS]}")
+    assert left_out and len(left_out) < len(when) - STALE_ROUNDS  # both kinds of round
+    assert [line for line in lines if "not grown" in line] == left_out
