@@ -28,8 +28,8 @@ def test_a_round_is_left_out_where_the_front_stood_still_for_two_rounds():
 
 def test_a_run_renders_the_rounds_whose_front_moved(small_cell, tmp_path):
     lines = []
-    optimize(small_cell, tmp_path / "run", progress=lines.append, population=4, generations=10, seed=0,
-             candidates=12, densify_cameras=40, refine_cameras=0)
+    optimize(small_cell, tmp_path / "run", progress=lines.append, population=4,
+             generations=10, seed=0, candidates=12, densify_cameras=40, refine_cameras=0)
     rows = list(csv.DictReader(io.StringIO((tmp_path / "run" / "history.csv").read_text())))
     keys = [key for key in rows[0] if key.startswith("best_") or key == "hypervolume"]
     front = [tuple(float(row[key]) for key in keys) for row in rows]
