@@ -6,7 +6,7 @@ camera, can come nearer the optimum than the first library's spacing allows.
 A round is left out, its cameras not rendered, where the front has not moved over
 the last STALE_ROUNDS rounds' generations (the same best figures and hypervolume):
 NSGA-II then found no use for the neighbours added before, and more of them around
-the same layouts would not be used either. On a line of cells that is the rule (the
+the same layouts are unlikely to be used either. On a line of cells that is the rule (the
 seeds hold the front, NSGA-II's offspring of 24 cameras fall behind them, and the
 refinement does the line's work: docs/performance.md); in the default cell the front
 moves between rounds and every round is rendered.
@@ -39,13 +39,11 @@ def densify_generations(generations: int) -> list[int]:
 
 def densify(problem: CameraPlacementProblem, algorithm: Algorithm, config: OptimizerConfig,
             generation: int, progress: Callable[[str], None],
-            history: Sequence[Mapping[str, Any]] = (),
-            figures: Mapping[str, float] | None = None) -> None:
+            history: Sequence[Mapping[str, Any]], figures: Mapping[str, float]) -> None:
     """Adds neighbours of the best layouts' cameras to NSGA-II's library, rendered in
     one batch, after each of the densify_generations, unless the front is stale.
     ``history``: the rows of the generations before this one (run_progress.history_row);
-    ``figures``: this generation's front figures (run_progress.front_figures); without
-    them every round is rendered."""
+    ``figures``: this generation's front figures (run_progress.front_figures)."""
     when = densify_generations(config.generations)
     rounds = len(when)
     if not config.budget("densify_cameras") or generation not in when:
@@ -72,13 +70,13 @@ def densify(problem: CameraPlacementProblem, algorithm: Algorithm, config: Optim
 
 def front_stale_since(when: Sequence[int], round_index: int,
                       history: Sequence[Mapping[str, Any]],
-                      figures: Mapping[str, float] | None) -> int | None:
+                      figures: Mapping[str, float]) -> int | None:
     """The generation STALE_ROUNDS rounds before round ``round_index`` (of the
     generations ``when``) where the front's ``figures`` now are those of its history
     row (history[g - 1] is generation g's), so the round is left out; None where the
-    front moved (a NaN figure, no feasible layout, counts as moved), for the first
-    STALE_ROUNDS rounds, and without ``figures``."""
-    if figures is None or round_index < STALE_ROUNDS:
+    front moved (a NaN figure, no feasible layout, counts as moved) and for the first
+    STALE_ROUNDS rounds."""
+    if round_index < STALE_ROUNDS:
         return None
     since = when[round_index - STALE_ROUNDS]
     row = history[since - 1]

@@ -25,7 +25,6 @@ def test_a_round_is_left_out_where_the_front_stood_still_for_two_rounds():
     assert front_stale_since(when, 3, history[:7], figures(11.0)) is None  # moved since 4
     assert front_stale_since(when, 2, history[:5], figures(10.0, best=2.4)) is None
     assert front_stale_since(when, 2, history[:5], figures(math.nan)) is None  # no feasible one
-    assert front_stale_since(when, 2, history[:5], None) is None
 
 
 SETTINGS = dict(population=4, generations=10, seed=0, candidates=12, densify_cameras=40,
