@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from pydrake.geometry import Box, GeometryInstance, HalfSpace, SceneGraph, Sphere
+from pydrake.geometry import Box, GeometryInstance, HalfSpace, Mesh, SceneGraph, Sphere
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from drake_occl.perception.geometry_bounds import BOX_CORNERS, bounding_box, bounding_sphere
@@ -36,3 +36,11 @@ def test_a_sphere_is_held_by_its_sphere_and_a_half_space_has_no_bound():
     np.testing.assert_allclose(centre, [1, 2, 3], atol=1e-12)
     assert 0.3 <= radius <= 0.3 * np.sqrt(3) + 1e-9  # the sphere's cube, corner to centre
     assert bounding_box(inspector, floor) is None and bounding_sphere(inspector, floor) is None
+
+
+def test_a_box_that_cannot_be_computed_raises_and_its_sphere_is_unbounded(tmp_path):
+    # A mesh whose file is gone (a model folder moved away after it was written).
+    inspector, [part] = inspector_with((Mesh(str(tmp_path / "gone.obj")), RigidTransform()))
+    with pytest.raises(RuntimeError):
+        bounding_box(inspector, part)  # a robot's speed points must not lose the part
+    assert bounding_sphere(inspector, part) is None  # unbounded, for the frustum and reach
