@@ -151,10 +151,7 @@ def _argmin(library: VisibilityLibrary, cameras: Sequence[CameraPose], scorer: M
     the library does not hold them all."""
     if not _all_held(library, cameras, scorer, index):
         return int(np.argmin(_scores_in_batches(library, cameras, scorer, index)))
-    scores, exact, lower = scorer.screen(index, cameras, -np.inf)
-    known = np.isfinite(scores)  # then the kept additions counted again where they may win
-    scores, exact, lower = scorer.screen(
-        index, cameras, (scores[known].min() if known.any() else np.inf) + SCREEN_TOLERANCE)
+    scores, exact, lower = scorer.screen(index, cameras, None)
     while True:
         doubt = np.flatnonzero(~exact & (lower <= scores.min() + SCREEN_TOLERANCE))
         if not len(doubt):

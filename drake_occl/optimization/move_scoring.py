@@ -112,8 +112,8 @@ class MoveScorer:
         return self._scores_of(self.moves.moved_pose_figures(
             self.counts, self.cameras, index, trials, problem.scenario_names))
 
-    def screen(self, index: int, cameras: Sequence[CameraPose], threshold: float = np.inf
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def screen(self, index: int, cameras: Sequence[CameraPose],
+               threshold: float | None = np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(scores, exact, lower), each (L,): what is known of :meth:`scores` of the
         trials without counting them; ``lower`` is at most the counted score. A trial
         that adds a camera is the base changed by what the camera adds, counted once
@@ -125,9 +125,10 @@ class MoveScorer:
         ``lower`` is the score of the sum with MoveEvaluator.interaction_bounds added.
         An addition kept from a base whose counts differ inside the camera's frustum
         is known up to a slack (:meth:`_kept_gains`): counted again where ``lower``
-        lies below ``threshold``, else the trial's ``scores`` is inf and ``lower``
-        takes the slack. ``lower`` is ``scores`` less the tolerance where not exact.
-        Needs the library to hold the base and the trials; drop_one and cycle_time
+        lies below ``threshold`` (None: the least score known without them, plus the
+        tolerance, where the least score is sought), else the trial's ``scores`` is
+        inf and ``lower`` takes the slack. ``lower`` is ``scores`` less the tolerance
+        where not exact. Needs the library to hold the base and the trials; drop_one and cycle_time
         count all."""
         if self.counts is None:
             scores = self.scores(index, cameras)
@@ -144,6 +145,9 @@ class MoveScorer:
             slots = library.slots([self.cameras[index], *cameras])
             meet = library.frusta_meet(int(slots[0]), slots[1:])
         scores, lower = self._bounds(index, cameras, meet)
+        if threshold is None:
+            known = np.isfinite(scores)
+            threshold = (scores[known].min() if known.any() else np.inf) + SCREEN_TOLERANCE
         stale = np.flatnonzero(np.array([self._gains[key][2] is not None for key in keys],
                                         dtype=bool) & (lower < threshold))
         if len(stale):
