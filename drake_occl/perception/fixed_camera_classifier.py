@@ -47,7 +47,7 @@ from drake_occl.perception.occlusion_kernel import (
 from drake_occl.perception.voxel_grid import VoxelGrid
 
 _ONE = np.uint64(1)
-SAMPLE = 16  # ray depths per search sample: a cache line of float32
+SAMPLE = 16  # ray depths per search sample: a cache line's worth of float32
 AHEAD = 16  # changed pixels between a range's loads and its walk
 
 
@@ -129,8 +129,9 @@ def _first_sample_past(samples, k0, k1, t):
 
 @numba.njit(cache=True, boundscheck=False, inline="always")
 def _line_range(start, end, k0, k1, lo):
-    """[a, b): the one cache line of ray_depths[start:end] that holds the prefix end,
-    given ``lo`` = _first_sample_past: from the last sample at most t (or the start)
+    """[a, b): the SAMPLE entries of ray_depths[start:end] that hold the prefix end
+    (one or two cache lines: numpy starts an array 16 bytes into one), given ``lo`` =
+    _first_sample_past: from the last sample at most t (or the start)
     to the first past it (or the end)."""
     return (start if lo == k0 else (lo - _ONE) * np.uint64(SAMPLE),
             end if lo == k1 else lo * np.uint64(SAMPLE))
@@ -149,7 +150,8 @@ def _prefix_end(ray_depths, samples, start, end, t):
     """The first index of ray_depths[start:end] (sorted) whose depth exceeds ``t``
     (``end`` if none): numpy's searchsorted "right". ``samples``: every SAMPLE-th entry
     of ray_depths; the search runs on them (small enough to stay cached), then on the
-    one cache line of ray_depths that holds the answer, so a pixel costs one miss."""
+    SAMPLE entries of ray_depths that hold the answer, so a pixel costs one or two
+    misses."""
     k0, k1 = _sample_range(start, end)
     a, b = _line_range(start, end, k0, k1, _first_sample_past(samples, k0, k1, t))
     return _line_scan(ray_depths, a, b, t)
@@ -195,12 +197,14 @@ def _new_thresholds(depths, K, sizes, margins, tolerance, num_pixels, thresholds
 
 @numba.njit(cache=True, boundscheck=False, inline="always")
 def _touch(ray_voxels, a, b):
-    """Loads one entry of each cache line of ray_voxels[a:b] (numba has no prefetch),
-    returning their sum so that the loads are not left out."""
+    """Loads every SAMPLE-th entry of ray_voxels[a:b] (numba has no prefetch): one in
+    each cache line the range crosses, but maybe the last (an array starts 16 bytes into
+    a line); returns their sum so that the loads are not left out. Loading the last
+    entry too, or aligning the arrays, gained nothing measurable."""
     warm = 0
     while a < b:
         warm += ray_voxels[a]
-        a += np.uint64(SAMPLE)  # SAMPLE int32 are a cache line too
+        a += np.uint64(SAMPLE)  # SAMPLE int32 fill a cache line too
     return warm
 
 
@@ -233,7 +237,7 @@ def _update_changed(changed, count, offsets, ray_voxels, ray_depths, samples, le
     The rays lie far apart in arrays too large for any cache, and a search or a walk
     that waits for one miss at a time costs a miss per step. So each step runs over
     all changed pixels before the next one starts: the rays' samples are loaded, then
-    each searched and its line of ray depths loaded, then each prefix end found. The
+    each searched and its SAMPLE ray depths loaded, then each prefix end found. The
     walk loads the lines of the range AHEAD pixels on before it moves a prefix. The
     misses of a step then overlap. Returns the sum of those loads, so that they are not
     left out.
