@@ -284,7 +284,9 @@ class FrameState:
     how many cameras cover it (uint8) and the labels (uint8); and two buffers each frame
     refills: its depth images (M, max height, max width) float32 and its changed global
     pixels (M * P,) uint32. Empty until the first frame. Each stream (a Drake Context,
-    a benchmark) keeps its own; the classifier's projection is shared.
+    a benchmark) keeps its own; the classifier's projection is shared. ``frames`` counts
+    the frames the stream has taken (-1 while one is being taken: a stream whose
+    update raised starts again with a full classification).
     """
 
     def __init__(self) -> None:
@@ -296,6 +298,7 @@ class FrameState:
         # Of the last frame: how many (camera, pixel) thresholds changed; None
         # after a full classification (the first frame).
         self.changed_pixels: int | None = None
+        self.frames = 0
         # Reused by every frame after the first, so that a frame allocates nothing.
         self.frame: Any = None
         self.changed: Any = None
@@ -380,7 +383,9 @@ class FixedCameraClassifier:
         valid until its next update.
         """
         state = self.state if state is None else state
-        if state.empty:
+        self._check(depths)
+        taken, state.frames = state.frames, -1
+        if state.empty or taken < 0:
             thresholds = self._thresholds_of(depths)
             if self._rays is None:
                 self._rays = _pixel_rays(self.rows, self.depths, self.num_pixels, self.none)
@@ -396,7 +401,6 @@ class FixedCameraClassifier:
             state.changed = np.empty(self.none, dtype=np.uint32)
             state.changed_pixels = None
         else:
-            self._check(depths)
             _frame(depths, self.models, state.frame)
             count = _new_thresholds(state.frame, *self._intrinsics, self._margins,
                                     np.float32(self.tolerance), self.num_pixels,
@@ -406,6 +410,7 @@ class FixedCameraClassifier:
                             state.counts, state.labels)
             state.changed_pixels = count
         state.labels.flags.writeable = False
+        state.frames = max(taken, 0) + 1
         return state.labels
 
 

@@ -13,7 +13,7 @@ changed since the last frame are revisited. Two contexts of one diagram never
 see each other's labels.
 """
 
-import copy
+import threading
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -43,23 +43,41 @@ from drake_occl.perception.voxel_grid import VoxelGrid
 class DetectorState:
     """The detector's abstract state in one context.
 
-    ``frame``: the classifier's FrameState; ``labels``: (grid.count,) uint8, the
-    published labels, read-only, replaced (never written) when a frame changes
-    them; ``frames_classified``: how many frames changed some depth threshold
-    (the first included), which shows the event-driven updates at work.
+    ``frame``: the classifier's FrameState of the stream this state stands in, and
+    ``frames_taken``: how many frames that stream had taken when this state was made;
+    ``labels``: (grid.count,) uint8, the published labels, read-only, replaced (never
+    written) when a frame changes them; ``frames_classified``: how many frames
+    changed some depth threshold (the first included), which shows the event-driven
+    updates at work.
+
+    A copy shares the FrameState (tens of MB) instead of copying it, since Drake
+    copies the whole state two or three times for each update event: the copy that
+    takes the next frame advances the stream in place, and a copy left behind (its
+    ``frames_taken`` no longer the stream's) starts a stream of its own, with a full
+    classification, at its next frame (:meth:`stream`).
     """
 
     def __init__(self, labels: np.ndarray) -> None:
         self.frame = FrameState()
+        self.frames_taken = 0
         self.labels = labels
         self.frames_classified = 0
 
     def __deepcopy__(self, memo):
-        # The published labels are read-only and never written: share them.
+        # The published labels are read-only and never written, and the stream
+        # is advanced only by the copy that stands where it does: share both.
         other = DetectorState(self.labels)
-        other.frame = copy.deepcopy(self.frame, memo)
+        other.frame, other.frames_taken = self.frame, self.frames_taken
         other.frames_classified = self.frames_classified
         return other
+
+    def stream(self) -> FrameState:
+        """The FrameState this state's next frame advances: the shared one while it
+        stands where this state does, else (a copy took a frame since, or none was
+        taken yet) a new one of this state's own."""
+        if self.frame.empty or self.frame.frames != self.frames_taken:
+            self.frame = FrameState()
+        return self.frame
 
 
 class OcclusionDetector(LeafSystem):
@@ -103,6 +121,9 @@ class OcclusionDetector(LeafSystem):
         self._classifier = FixedCameraClassifier(
             grid, self._camera_models, [X for _, X in cameras], tolerance)
         self._coverage = CoverageCalculator(grid, critical_regions)
+        # One frame at a time, so that two contexts sharing a stream (DetectorState)
+        # never both find it standing where they do.
+        self._streams = threading.Lock()
 
         self._depth_ports = [
             self.DeclareAbstractInputPort(f"{name}.depth_image", Value(ImageDepth32F()))
@@ -199,8 +220,11 @@ class OcclusionDetector(LeafSystem):
         detector = state.get_mutable_abstract_state(self._state).get_mutable_value()
         depths = [model.pool(port.Eval(context).data)
                   for model, port in zip(self._camera_models, self._depth_ports)]
-        labels = self._classifier.update(depths, detector.frame)
-        if detector.frame.changed_pixels is None or detector.frame.changed_pixels:
+        with self._streams:
+            frame = detector.stream()
+            labels = self._classifier.update(depths, frame)
+            detector.frames_taken = frame.frames
+        if frame.changed_pixels is None or frame.changed_pixels:
             detector.frames_classified += 1
             detector.labels = labels.copy()
             detector.labels.flags.writeable = False

@@ -88,7 +88,8 @@ class TestEventDrivenUpdates:
                     grid.centres(), model, X_WCs, depths, 0.0))
 
     def test_depth_images_of_the_wrong_shape_are_refused(self, d435_model):
-        """A flat image or a transposed one, in the first frame or a later one."""
+        """A flat image or a transposed one, in the first frame or a later one; a refused
+        frame leaves the stream as it stood."""
         model = d435_model()
         classifier = FixedCameraClassifier(VoxelGrid([0, 0, 0], [2, 2, 2], 0.2), model,
                                            [camera_pose_in_world([1, 1, 2.5], 0, np.pi / 2)],
@@ -99,6 +100,34 @@ class TestEventDrivenUpdates:
                 with pytest.raises(ValueError, match=r"depths\[0\]: expected shape \(87, 116\)"):
                     classifier.update([bad])
             classifier.update([image])
+        assert classifier.state.frames == 2
+        assert classifier.changed_pixels == 0  # the second frame was event-driven
+
+    def test_a_stream_whose_update_raised_starts_again_in_full(self, d435_model, monkeypatch):
+        """An update that fails half way leaves counts and labels half moved: the stream's
+        next frame is classified from scratch, not from them."""
+        import drake_occl.perception.fixed_camera_classifier as module
+        model = d435_model()
+        grid = VoxelGrid([0, 0, 0], [3.0, 2.5, 2.0], 0.1)
+        classifier = FixedCameraClassifier(
+            grid, model, [camera_pose_in_world([1.5, 1.25, 2.3], 0.0, np.pi / 2)], 0.05)
+        far = [np.full((model.height, model.width), 2.5, np.float32)]
+        near = [np.full((model.height, model.width), 1.0, np.float32)]  # 1.3 m above the floor
+        classifier.update(far)
+
+        def fails_half_way(*args):
+            labels = args[-1]
+            labels[:labels.size // 2] = COVERED
+            raise MemoryError
+        with monkeypatch.context() as patch:
+            patch.setattr(module, "_update_changed", fails_half_way)
+            with pytest.raises(MemoryError):
+                classifier.update(near)
+        assert classifier.state.frames == -1
+        labels = classifier.update(near)
+        assert classifier.changed_pixels is None and classifier.state.frames == 1
+        np.testing.assert_array_equal(labels, classifier.classify(near))
+        assert np.count_nonzero(labels == OCCLUDED) > 0
 
     def test_robot_motion_frames(self, load_cell, cell_yaml):
         scenario = load_cell(cell_yaml(scenarios="""

@@ -107,11 +107,18 @@ def test_two_contexts_never_see_each_others_labels(scenario, poses, plain_labels
     np.testing.assert_array_equal(station.GetOutputPort("labels").Eval(reach), reach_labels)
     states = [detector.state(detector.GetMyContextFromRoot(c)) for c in (ready, reach)]
     assert [s.frames_classified for s in states] == [1, 1]  # the repeated frame changed nothing
-    # A copy of a context carries its labels on its own.
+    # A copy of a context carries its labels on its own. It shares the stream of
+    # frames until one of them takes a frame; the one left behind starts its own.
     copy = reach.Clone()
+    copied = detector.state(detector.GetMyContextFromRoot(copy))
+    assert copied.frame is states[1].frame
     frame(station, copy, poses[0])
     np.testing.assert_array_equal(station.GetOutputPort("labels").Eval(copy), ready_labels)
     np.testing.assert_array_equal(station.GetOutputPort("labels").Eval(reach), reach_labels)
+    np.testing.assert_array_equal(frame(station, reach, poses[0]), ready_labels)
+    assert detector.state(detector.GetMyContextFromRoot(reach)).frame is not copied.frame
+    np.testing.assert_array_equal(frame(station, copy, poses[1]), reach_labels)
+    np.testing.assert_array_equal(frame(station, reach, poses[1]), reach_labels)
 
 
 def test_recorded_images_give_the_labels_of_rendered_ones(scenario, poses, plain_labels):
