@@ -122,7 +122,7 @@ class DepthCameraModel:
         if depth.ndim == 3:
             depth = depth[:, :, 0]
         if depth.shape == (self.height, self.width):
-            return np.nan_to_num(depth, nan=0.0, posinf=np.inf)
+            return np.where(np.isnan(depth), np.float32(0.0), depth)
         if depth.shape != (self.rendered_height, self.rendered_width):
             raise ValueError(
                 f"depth image is {depth.shape[1]}x{depth.shape[0]}, expected "
@@ -135,20 +135,21 @@ class DepthCameraModel:
 @numba.njit(cache=True, boundscheck=False)
 def _min_pool(depth, pooled):
     """Min over each low-resolution pixel's block of rendered pixels (blocks may
-    share an edge pixel), NaN counted as 0. One thread: callers render in parallel
-    processes already."""
+    share an edge pixel), NaN counted as 0: per row of blocks, the min of its rendered
+    rows first (a loop along contiguous memory), then of each block's columns. One
+    thread: callers render in parallel processes already."""
     H, W = depth.shape
     h, w = pooled.shape
+    rows = np.empty(W, np.float32)
     for v in range(h):
-        r0, r1 = (v * H) // h, -((-(v + 1) * H) // h)
+        rows[:] = np.inf
+        for r in range((v * H) // h, -((-(v + 1) * H) // h)):
+            for c in range(W):
+                d = depth[r, c]
+                d = np.float32(0.0) if d != d else d  # NaN: no measurement
+                rows[c] = min(rows[c], d)
         for u in range(w):
-            c0, c1 = (u * W) // w, -((-(u + 1) * W) // w)
             least = np.float32(np.inf)
-            for r in range(r0, r1):
-                for c in range(c0, c1):
-                    d = depth[r, c]
-                    if d != d:  # NaN: no measurement
-                        d = np.float32(0.0)
-                    if d < least:
-                        least = d
+            for c in range((u * W) // w, -((-(u + 1) * W) // w)):
+                least = min(least, rows[c])
             pooled[v, u] = least

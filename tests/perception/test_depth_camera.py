@@ -44,6 +44,18 @@ def test_min_pool_reports_missing_measurements(d435_model):
     assert np.isinf(pooled[-1, 0]) and pooled[0, 0] == 2.0
 
 
+def test_an_image_at_detection_size_is_kept_with_missing_measurements_as_0(d435_model):
+    model = d435_model()
+    depth = np.random.default_rng(4).uniform(0.5, 4.0, (87, 116, 1)).astype(np.float32)
+    depth[3, 5, 0], depth[7, 9, 0] = np.nan, np.inf
+    expected = np.where(np.isnan(depth[:, :, 0]), np.float32(0), depth[:, :, 0])
+    pooled = model.pool(depth)
+    np.testing.assert_array_equal(pooled, expected)
+    assert np.isnan(depth[3, 5, 0])  # the image given is left as it was
+    with pytest.raises(ValueError, match="depth image is 87x116, expected 640x480 or 116x87"):
+        model.pool(depth[:, :, 0].T)
+
+
 def test_vendor_error_figures_become_the_error_model():
     catalog = load_sensor_catalog()
     # Intel: RMS <= 2 % at 2 m (D435), at 4 m (D455): sigma = k z^2.
