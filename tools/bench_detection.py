@@ -9,7 +9,8 @@ medians with their interquartile range over repeated runs after two warm-up runs
   in full (over at least DEPLOYED_RUNS runs, so that its median is steady on a shared
   machine) and event-driven (frames in which 5 % of the pixels change, and a frame of a
   robot moving; also their CPU time, which leaves out the other jobs' turns on the
-  core), with the labels checked against a full classification;
+  core), with the labels checked against a full classification; and the random frames
+  through the OcclusionDetector, a Drake system (pooling, state and published copy);
 - the peak memory of the deployed detector (projection and ray lists).
 Each frame's time is also given as a ratio to the numpy reference's frame in the same
 run, which moves less with the load of a shared machine than the time does. The labels
@@ -23,17 +24,20 @@ import json
 import resource
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
 from bench_timing import Spread, spread_seconds
 from figures import table, write_figures
+from pydrake.systems.sensors import ImageDepth32F
 
 from drake_occl.assets.model_resolution import load_scenario
 from drake_occl.config.layout import camera_transform, load_layout
 from drake_occl.evaluation.layout_evaluator import LayoutEvaluator
 from drake_occl.perception.fixed_camera_classifier import FixedCameraClassifier
 from drake_occl.perception.occlusion_kernel import classify_voxels, classify_voxels_numpy
+from drake_occl.systems.occlusion_detector import OcclusionDetector
 
 ROOT = Path(__file__).resolve().parents[1]
 DEPLOYED_RUNS = 201  # the full frame's runs at least, so that its median is steady
@@ -63,10 +67,10 @@ def changed_share(deployed: FixedCameraClassifier) -> float:
     return deployed.changed_pixels / sum(model.pixels for model in deployed.models)
 
 
-def incremental_frames(deployed, depths, repeats):
-    """The Spreads of update times and CPU times between the rendered frame and frames
-    in which a random 5 % of the pixels changed (something 0.3-1 m nearer, or appearing
-    at 1-4 m where nothing was seen), alternately; and the share of pixels changed."""
+def random_frames(depths, repeats):
+    """Frames in which a random 5 % of the pixels changed (something 0.3-1 m nearer, or
+    appearing at 1-4 m where nothing was seen), each followed by the rendered frame:
+    2 * (repeats + 1) lists of depth images."""
     rng = np.random.default_rng(1)
     frames = []
     for _ in range(repeats + 1):  # the first two updates warm the caches
@@ -76,6 +80,12 @@ def incremental_frames(deployed, depths, repeats):
             nearer = np.maximum(d[changed] - rng.uniform(0.3, 1.0, changed.sum()), 0.2)
             d[changed] = np.where(np.isfinite(nearer), nearer, rng.uniform(1, 4, changed.sum()))
         frames += [frame, depths]
+    return frames
+
+
+def incremental_frames(deployed, depths, frames):
+    """The Spreads of update times and CPU times over ``frames`` (random_frames), and
+    the share of pixels changed."""
     deployed.update(depths)
     clock, results = Clock(), []
     for frame in frames:
@@ -88,6 +98,29 @@ def incremental_frames(deployed, depths, repeats):
             sys.exit("event-driven labels differ from a full classification")
     deployed.update(depths)
     return *clock.spreads(), share
+
+
+def detector_frames(grid, model, X_WCs, tolerance, deployed, frames):
+    """The Spreads of the wall and CPU times of the OcclusionDetector's frame in Drake over
+    ``frames`` (random_frames) given as images at detection size: a forced update event,
+    which takes the images, updates the labels event-driven and publishes a copy of them. Each frame's
+    published labels are checked against a full classification after the timing, by
+    their CRC-32, so that the timing keeps no copy of its own."""
+    detector = OcclusionDetector(grid, model, [(f"c{i}", X) for i, X in enumerate(X_WCs)],
+                                 tolerance=tolerance)
+    context = detector.CreateDefaultContext()
+    clock, published = Clock(), []
+    for frame in frames:
+        for i, depth in enumerate(frame):
+            image = ImageDepth32F(depth.shape[1], depth.shape[0])
+            image.mutable_data[:, :, 0] = depth
+            detector.depth_image_input_port(i).FixValue(context, image)
+        clock(detector.ExecuteForcedEvents, context)
+        published.append(zlib.crc32(detector.labels_output_port().Eval(context)))
+    for frame, crc in zip(frames, published):
+        if zlib.crc32(deployed.classify(frame)) != crc:
+            sys.exit("the detector's labels differ from a full classification")
+    return clock.spreads()
 
 
 def robot_motion_frame(evaluator, X_WCs, deployed, depths, repeats):
@@ -132,7 +165,8 @@ def measure(args):
     deployed_labels = deployed.classify(depths)
     deployed.update(depths)  # builds the event-driven state
     deployed_peak_mb = peak_rss_mb()
-    incremental, incremental_cpu, changed = incremental_frames(deployed, depths, args.repeats)
+    frames = random_frames(depths, args.repeats)
+    incremental, incremental_cpu, changed = incremental_frames(deployed, depths, frames)
     motion, motion_cpu, motion_changed = robot_motion_frame(evaluator, X_WCs, deployed, depths,
                                                             args.repeats)
 
@@ -148,6 +182,7 @@ def measure(args):
         max(3, args.repeats // 5), warmup=0)  # numpy: nothing to compile
     kernel_s = spread_seconds(lambda: classify_voxels(grid, model, X_WCs, depths, tol),
                               args.repeats)
+    detector, detector_cpu = detector_frames(grid, model, X_WCs, tol, deployed, frames)
     clock = Clock()
     for _ in range(max(DEPLOYED_RUNS, args.repeats) + 2):
         clock(deployed.classify, depths)
@@ -166,12 +201,12 @@ def measure(args):
         "deployed_added_mb": deployed_peak_mb - rss_before,
     }
     for name, spread in (("deployed_frame", deployed_s), ("incremental_frame", incremental),
-                         ("robot_motion_frame", motion)):
+                         ("robot_motion_frame", motion), ("detector_frame", detector)):
         figures[f"{name}_ms"] = 1e3 * spread.median
         figures[f"{name}_iqr_ms"] = [1e3 * spread.q25, 1e3 * spread.q75]
         figures[f"{name}_ratio"] = reference_s.median / spread.median
     for name, spread in (("deployed_frame", deployed_cpu), ("incremental_frame", incremental_cpu),
-                         ("robot_motion_frame", motion_cpu)):
+                         ("robot_motion_frame", motion_cpu), ("detector_frame", detector_cpu)):
         figures[f"{name}_cpu_ms"] = 1e3 * spread.median
     return figures
 
@@ -206,6 +241,9 @@ def report(figures, args):
          f"{100 * figures['incremental_changed_pixels']:.0f} % of the pixels change",
          frame(figures, "incremental_frame"), ratio(figures["incremental_frame_ratio"]),
          "<= 1 ms"],
+        ["the same frames through the OcclusionDetector, a Drake system, as depth images "
+         "at detection size (a forced update event: the labels updated, a copy published)",
+         frame(figures, "detector_frame"), ratio(figures["detector_frame_ratio"]), ""],
         ["deployed detector memory (projection, ray lists, counts)",
          f"{figures['deployed_added_mb']:.0f} MB ({figures['deployed_peak_mb']:.0f} MB "
          "resident with Drake)", "", "<= 1 GB"],
@@ -223,11 +261,13 @@ def report(figures, args):
           f"{figures['kernel_ratio']:.1f}x (target >= 20x)")
     for name, label, target in (("deployed_frame", "deployed frame      ", "10 ms"),
                                 ("robot_motion_frame", "arm turning frame   ", "1 ms"),
-                                ("incremental_frame", "5 % random frame    ", "1 ms")):
+                                ("incremental_frame", "5 % random frame    ", "1 ms"),
+                                ("detector_frame", "  in the detector   ", None)):
         q25, q75 = figures[f"{name}_iqr_ms"]
         cpu = f", CPU {figures[f'{name}_cpu_ms']:.2f}" if f"{name}_cpu_ms" in figures else ""
+        aim = f" (target <= {target})" if target else ""
         print(f"{label} {figures[f'{name}_ms']:9.2f} ms (IQR {q25:.2f}-{q75:.2f}{cpu})  "
-              f"{figures[f'{name}_ratio']:,.0f}x (target <= {target})")
+              f"{figures[f'{name}_ratio']:,.0f}x{aim}")
     print(f"changed pixels: {100 * figures['robot_motion_changed_pixels']:.1f} % (arm), "
           f"{100 * figures['incremental_changed_pixels']:.1f} % (random)")
     print(f"deployed peak memory {figures['deployed_peak_mb']:9.0f} MB resident "
