@@ -103,9 +103,9 @@ def incremental_frames(deployed, depths, frames):
 def detector_frames(grid, model, X_WCs, tolerance, deployed, frames):
     """The Spreads of the wall and CPU times of the OcclusionDetector's frame in Drake over
     ``frames`` (random_frames) given as images at detection size: a forced update event,
-    which takes the images, updates the labels event-driven and publishes a copy of them. Each frame's
-    published labels are checked against a full classification after the timing, by
-    their CRC-32, so that the timing keeps no copy of its own."""
+    which takes the images, updates the labels event-driven and publishes a copy of them.
+    Each frame's published labels are checked against a full classification after the
+    timing, by their CRC-32, so that the timing keeps no copy of its own."""
     detector = OcclusionDetector(grid, model, [(f"c{i}", X) for i, X in enumerate(X_WCs)],
                                  tolerance=tolerance)
     context = detector.CreateDefaultContext()
