@@ -7,10 +7,11 @@ medians with their interquartile range over repeated runs after two warm-up runs
   our kernel with cameras moving (projection fused, nothing stored), and their ratio;
 - the time of one frame of a deployed cell (6 fixed cameras, projection precomputed),
   in full (over at least DEPLOYED_RUNS runs, so that its median is steady on a shared
-  machine) and event-driven (frames in which 5 % of the pixels change, and a frame of a
-  robot moving; also their CPU time, which leaves out the other jobs' turns on the
-  core), with the labels checked against a full classification; and the random frames
-  through the OcclusionDetector, a Drake system (pooling, state and published copy);
+  machine) and event-driven (frames in which 5 % of the pixels change, each frame's
+  labels copied as the detector publishes them, the copy dropped or every copy kept;
+  and a frame of a robot moving; also their CPU time, which leaves out the other jobs'
+  turns on the core), with the labels checked against a full classification; and the
+  random frames through the OcclusionDetector, a Drake system (state, published copy);
 - the peak memory of the deployed detector (projection and ray lists).
 Each frame's time is also given as a ratio to the numpy reference's frame in the same
 run, which moves less with the load of a shared machine than the time does. The labels
@@ -24,7 +25,6 @@ import json
 import resource
 import sys
 import time
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -84,41 +84,54 @@ def random_frames(depths, repeats):
 
 
 def incremental_frames(deployed, depths, frames):
-    """The Spreads of update times and CPU times over ``frames`` (random_frames), and
-    the share of pixels changed."""
+    """The Spreads of update times and CPU times over ``frames`` (random_frames), each
+    frame's labels copied and the copy dropped, as the OcclusionDetector publishes them;
+    the Spread of the times when every copy is kept instead (each lands in memory of its
+    own, which cools the caches); and the share of pixels changed. ``frames`` end where
+    they start, so the second pass replays the first: its labels, checked after the
+    timing, are the first pass's too."""
     deployed.update(depths)
-    clock, results = Clock(), []
+    dropped = Clock()
     for frame in frames:
-        labels = clock(deployed.update, frame)
-        results.append(labels.copy())  # as the OcclusionDetector copies each frame's labels
+        dropped(deployed.update, frame).copy()
+    kept, results = Clock(), []
+    for frame in frames:
+        results.append(kept(deployed.update, frame).copy())
         share = changed_share(deployed)
     # Checked after the timing, so that full classifications do not cool the caches.
     for frame, labels in zip(frames, results):
         if not np.array_equal(labels, deployed.classify(frame)):
             sys.exit("event-driven labels differ from a full classification")
     deployed.update(depths)
-    return *clock.spreads(), share
+    return *dropped.spreads(), kept.spreads()[0], share
 
 
 def detector_frames(grid, model, X_WCs, tolerance, deployed, frames):
     """The Spreads of the wall and CPU times of the OcclusionDetector's frame in Drake over
     ``frames`` (random_frames) given as images at detection size: a forced update event,
     which takes the images, updates the labels event-driven and publishes a copy of them.
-    Each frame's published labels are checked against a full classification after the
-    timing, by their CRC-32, so that the timing keeps no copy of its own."""
+    Nothing else touches memory between the timed frames; a replay of the same stream
+    (``frames`` end where they start) checks each frame's published labels against a
+    full classification after the timing."""
     detector = OcclusionDetector(grid, model, [(f"c{i}", X) for i, X in enumerate(X_WCs)],
                                  tolerance=tolerance)
     context = detector.CreateDefaultContext()
-    clock, published = Clock(), []
-    for frame in frames:
-        for i, depth in enumerate(frame):
-            image = ImageDepth32F(depth.shape[1], depth.shape[0])
+    images = [[ImageDepth32F(depth.shape[1], depth.shape[0]) for depth in frame]
+              for frame in frames]
+    for frame, frame_images in zip(frames, images):
+        for depth, image in zip(frame, frame_images):
             image.mutable_data[:, :, 0] = depth
+    clock = Clock()
+    for frame_images in images:
+        for i, image in enumerate(frame_images):
             detector.depth_image_input_port(i).FixValue(context, image)
         clock(detector.ExecuteForcedEvents, context)
-        published.append(zlib.crc32(detector.labels_output_port().Eval(context)))
-    for frame, crc in zip(frames, published):
-        if zlib.crc32(deployed.classify(frame)) != crc:
+    for frame, frame_images in zip(frames, images):
+        for i, image in enumerate(frame_images):
+            detector.depth_image_input_port(i).FixValue(context, image)
+        detector.ExecuteForcedEvents(context)
+        if not np.array_equal(detector.labels_output_port().Eval(context),
+                              deployed.classify(frame)):
             sys.exit("the detector's labels differ from a full classification")
     return clock.spreads()
 
@@ -166,7 +179,7 @@ def measure(args):
     deployed.update(depths)  # builds the event-driven state
     deployed_peak_mb = peak_rss_mb()
     frames = random_frames(depths, args.repeats)
-    incremental, incremental_cpu, changed = incremental_frames(deployed, depths, frames)
+    incremental, incremental_cpu, kept, changed = incremental_frames(deployed, depths, frames)
     motion, motion_cpu, motion_changed = robot_motion_frame(evaluator, X_WCs, deployed, depths,
                                                             args.repeats)
 
@@ -201,7 +214,8 @@ def measure(args):
         "deployed_added_mb": deployed_peak_mb - rss_before,
     }
     for name, spread in (("deployed_frame", deployed_s), ("incremental_frame", incremental),
-                         ("robot_motion_frame", motion), ("detector_frame", detector)):
+                         ("robot_motion_frame", motion), ("detector_frame", detector),
+                         ("incremental_kept_frame", kept)):
         figures[f"{name}_ms"] = 1e3 * spread.median
         figures[f"{name}_iqr_ms"] = [1e3 * spread.q25, 1e3 * spread.q75]
         figures[f"{name}_ratio"] = reference_s.median / spread.median
@@ -238,9 +252,13 @@ def report(figures, args):
          frame(figures, "robot_motion_frame"), ratio(figures["robot_motion_frame_ratio"]),
          "<= 1 ms"],
         ["event-driven frame, a random "
-         f"{100 * figures['incremental_changed_pixels']:.0f} % of the pixels change",
+         f"{100 * figures['incremental_changed_pixels']:.0f} % of the pixels change (each "
+         "frame's labels copied, the copy dropped, as the detector does)",
          frame(figures, "incremental_frame"), ratio(figures["incremental_frame_ratio"]),
          "<= 1 ms"],
+        ["the same, every frame's copy kept (each in memory of its own)",
+         frame(figures, "incremental_kept_frame"),
+         ratio(figures["incremental_kept_frame_ratio"]), "<= 1 ms"],
         ["the same frames through the OcclusionDetector, a Drake system, as depth images "
          "at detection size (a forced update event: the labels updated, a copy published)",
          frame(figures, "detector_frame"), ratio(figures["detector_frame_ratio"]), ""],
@@ -262,6 +280,7 @@ def report(figures, args):
     for name, label, target in (("deployed_frame", "deployed frame      ", "10 ms"),
                                 ("robot_motion_frame", "arm turning frame   ", "1 ms"),
                                 ("incremental_frame", "5 % random frame    ", "1 ms"),
+                                ("incremental_kept_frame", "  copies kept       ", "1 ms"),
                                 ("detector_frame", "  in the detector   ", None)):
         q25, q75 = figures[f"{name}_iqr_ms"]
         cpu = f", CPU {figures[f'{name}_cpu_ms']:.2f}" if f"{name}_cpu_ms" in figures else ""
