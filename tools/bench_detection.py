@@ -83,17 +83,26 @@ def random_frames(depths, repeats):
     return frames
 
 
+def stream_state(deployed):
+    """Copies of the arrays of ``deployed``'s own FrameState."""
+    state = deployed.state
+    return [a.copy() for a in (state.thresholds, state.lengths, state.counts, state.labels)]
+
+
 def incremental_frames(deployed, depths, frames):
     """The Spreads of update times and CPU times over ``frames`` (random_frames), each
     frame's labels copied and the copy dropped, as the OcclusionDetector publishes them;
     the Spread of the times when every copy is kept instead (each lands in memory of its
     own, which cools the caches); and the share of pixels changed. ``frames`` end where
-    they start, so the second pass replays the first: its labels, checked after the
-    timing, are the first pass's too."""
+    they start (checked, outside the timing), so the second pass replays the first and
+    its labels, checked after the timing, are the first pass's too."""
     deployed.update(depths)
+    start = stream_state(deployed)
     dropped = Clock()
     for frame in frames:
         dropped(deployed.update, frame).copy()
+    if not all(np.array_equal(a, b) for a, b in zip(start, stream_state(deployed))):
+        sys.exit("the random frames did not end where they started")
     kept, results = Clock(), []
     for frame in frames:
         results.append(kept(deployed.update, frame).copy())
@@ -106,33 +115,43 @@ def incremental_frames(deployed, depths, frames):
     return *dropped.spreads(), kept.spreads()[0], share
 
 
-def detector_frames(grid, model, X_WCs, tolerance, deployed, frames):
+def detector_frames(grid, model, X_WCs, tolerance, deployed, depths, frames):
     """The Spreads of the wall and CPU times of the OcclusionDetector's frame in Drake over
     ``frames`` (random_frames) given as images at detection size: a forced update event,
     which takes the images, updates the labels event-driven and publishes a copy of them.
-    Nothing else touches memory between the timed frames; a replay of the same stream
-    (``frames`` end where they start) checks each frame's published labels against a
-    full classification after the timing."""
+    Between the timed frames only the next six images are fixed on the inputs. The
+    stream starts at the rendered ``depths``, where ``frames`` end, so a replay of them
+    after the timing is the same stream: it checks each frame's published labels against
+    a full classification, and both passes must have run event-driven on one stream."""
     detector = OcclusionDetector(grid, model, [(f"c{i}", X) for i, X in enumerate(X_WCs)],
                                  tolerance=tolerance)
     context = detector.CreateDefaultContext()
     images = [[ImageDepth32F(depth.shape[1], depth.shape[0]) for depth in frame]
-              for frame in frames]
-    for frame, frame_images in zip(frames, images):
+              for frame in [depths, *frames]]
+    for frame, frame_images in zip([depths, *frames], images):
         for depth, image in zip(frame, frame_images):
             image.mutable_data[:, :, 0] = depth
+
+    def take(frame_images, clock=None):
+        for i, image in enumerate(frame_images):
+            detector.depth_image_input_port(i).FixValue(context, image)
+        if clock is None:
+            detector.ExecuteForcedEvents(context)
+        else:
+            clock(detector.ExecuteForcedEvents, context)
+
+    take(images[0])
     clock = Clock()
-    for frame_images in images:
-        for i, image in enumerate(frame_images):
-            detector.depth_image_input_port(i).FixValue(context, image)
-        clock(detector.ExecuteForcedEvents, context)
-    for frame, frame_images in zip(frames, images):
-        for i, image in enumerate(frame_images):
-            detector.depth_image_input_port(i).FixValue(context, image)
-        detector.ExecuteForcedEvents(context)
+    for frame_images in images[1:]:
+        take(frame_images, clock)
+    for frame, frame_images in zip(frames, images[1:]):
+        take(frame_images)
         if not np.array_equal(detector.labels_output_port().Eval(context),
                               deployed.classify(frame)):
             sys.exit("the detector's labels differ from a full classification")
+    state = detector.state(context)
+    if not state.frames_taken == state.frame.frames == 1 + 2 * len(frames):
+        sys.exit("the detector's frames did not run on one stream")
     return clock.spreads()
 
 
@@ -195,7 +214,7 @@ def measure(args):
         max(3, args.repeats // 5), warmup=0)  # numpy: nothing to compile
     kernel_s = spread_seconds(lambda: classify_voxels(grid, model, X_WCs, depths, tol),
                               args.repeats)
-    detector, detector_cpu = detector_frames(grid, model, X_WCs, tol, deployed, frames)
+    detector, detector_cpu = detector_frames(grid, model, X_WCs, tol, deployed, depths, frames)
     clock = Clock()
     for _ in range(max(DEPLOYED_RUNS, args.repeats) + 2):
         clock(deployed.classify, depths)

@@ -283,8 +283,9 @@ class FrameState:
     the -inf of "no camera") and the length of its covered prefix (int32), per voxel
     how many cameras cover it (uint8) and the labels (uint8); and two buffers each frame
     refills: its depth images (M, max height, max width) float32 and its changed global
-    pixels (M * P,) uint32. Empty until the first frame. Each stream (a Drake Context,
-    a benchmark) keeps its own; the classifier's projection is shared. ``frames`` counts
+    pixels (M * P,) uint32. Empty until the first frame. Each stream (a benchmark, a
+    Drake Context and the copies of its state that stand where it does) keeps its own;
+    the classifier's projection is shared. ``frames`` counts
     the frames the stream has taken (-1 while one is being taken: a stream whose
     update raised starts again with a full classification).
     """
@@ -378,9 +379,9 @@ class FixedCameraClassifier:
         """The labels of a new frame, revisiting only what its changed pixels affect.
 
         Identical to :meth:`classify`. ``state``: the FrameState of the stream this
-        frame belongs to (the classifier's own by default); its first frame is
-        classified in full. Returns the state's (count,) uint8 labels, read-only,
-        valid until its next update.
+        frame belongs to (the classifier's own by default); its first frame, and the
+        frame after one whose update raised, are classified in full. Returns the
+        state's (count,) uint8 labels, read-only, valid until its next update.
         """
         state = self.state if state is None else state
         self._check(depths)
@@ -406,8 +407,11 @@ class FixedCameraClassifier:
                                     np.float32(self.tolerance), self.num_pixels,
                                     state.thresholds, state.changed)
             state.labels.flags.writeable = True
-            _update_changed(state.changed, count, *self._rays, state.lengths, state.thresholds,
-                            state.counts, state.labels)
+            try:
+                _update_changed(state.changed, count, *self._rays, state.lengths,
+                                state.thresholds, state.counts, state.labels)
+            finally:  # the labels given out stay read-only, even half moved
+                state.labels.flags.writeable = False
             state.changed_pixels = count
         state.labels.flags.writeable = False
         state.frames = max(taken, 0) + 1

@@ -43,7 +43,8 @@ from drake_occl.perception.voxel_grid import VoxelGrid
 class DetectorState:
     """The detector's abstract state in one context.
 
-    ``frame``: the classifier's FrameState of the stream this state stands in, and
+    ``frame``: the classifier's FrameState of the stream this state stands in (shared
+    with other copies of it, so it may have moved on: read the labels, not it), and
     ``frames_taken``: how many frames that stream had taken when this state was made;
     ``labels``: (grid.count,) uint8, the published labels, read-only, replaced (never
     written) when a frame changes them; ``frames_classified``: how many frames
@@ -73,8 +74,8 @@ class DetectorState:
 
     def stream(self) -> FrameState:
         """The FrameState this state's next frame advances: the shared one while it
-        stands where this state does, else (a copy took a frame since, or none was
-        taken yet) a new one of this state's own."""
+        stands where this state does, else (a copy took a frame since, an update of it
+        raised, or none was taken yet) a new one of this state's own."""
         if self.frame.empty or self.frame.frames != self.frames_taken:
             self.frame = FrameState()
         return self.frame

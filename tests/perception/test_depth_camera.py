@@ -47,7 +47,7 @@ def test_min_pool_reports_missing_measurements(d435_model):
 def test_an_image_at_detection_size_is_kept_with_missing_measurements_as_0(d435_model):
     model = d435_model()
     depth = np.random.default_rng(4).uniform(0.5, 4.0, (87, 116, 1)).astype(np.float32)
-    depth[3, 5, 0], depth[7, 9, 0] = np.nan, np.inf
+    depth[3, 5, 0], depth[7, 9, 0], depth[8, 1, 0] = np.nan, np.inf, -np.inf
     expected = np.where(np.isnan(depth[:, :, 0]), np.float32(0), depth[:, :, 0])
     pooled = model.pool(depth)
     np.testing.assert_array_equal(pooled, expected)

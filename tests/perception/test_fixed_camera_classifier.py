@@ -124,6 +124,7 @@ class TestEventDrivenUpdates:
             with pytest.raises(MemoryError):
                 classifier.update(near)
         assert classifier.state.frames == -1
+        assert not classifier.state.labels.flags.writeable  # the labels given out, half moved
         labels = classifier.update(near)
         assert classifier.changed_pixels is None and classifier.state.frames == 1
         np.testing.assert_array_equal(labels, classifier.classify(near))

@@ -116,8 +116,11 @@ def test_two_contexts_never_see_each_others_labels(scenario, poses, plain_labels
     np.testing.assert_array_equal(station.GetOutputPort("labels").Eval(copy), ready_labels)
     np.testing.assert_array_equal(station.GetOutputPort("labels").Eval(reach), reach_labels)
     np.testing.assert_array_equal(frame(station, reach, poses[0]), ready_labels)
-    assert detector.state(detector.GetMyContextFromRoot(reach)).frame is not copied.frame
+    left_behind = detector.state(detector.GetMyContextFromRoot(reach)).frame
+    assert left_behind is not copied.frame and left_behind.changed_pixels is None  # in full
     np.testing.assert_array_equal(frame(station, copy, poses[1]), reach_labels)
+    went_on = detector.state(detector.GetMyContextFromRoot(copy)).frame
+    assert went_on is copied.frame and went_on.changed_pixels  # event-driven, on its stream
     np.testing.assert_array_equal(frame(station, reach, poses[1]), reach_labels)
 
 
