@@ -171,27 +171,28 @@ def _new_thresholds(depths, K, sizes, margins, tolerance, num_pixels, thresholds
     """depth_thresholds of a frame into ``thresholds`` (global pixels), in place;
     returns how many changed, their global pixels the first entries of ``changed``.
     ``depths``: (M, max height, max width), camera c's image in its top-left
-    sizes[c] = [width, height] corner; ``margins``: (M, 3)."""
+    sizes[c] = [width, height] corner; ``margins``: (M, 3). Each image row's thresholds
+    are computed first without a branch (a loop the compiler vectorizes), then compared
+    with the stored ones without one either: every pixel is written to ``changed`` at
+    the next free entry, which only a changed one takes."""
     count = 0
+    row = np.empty(depths.shape[2], np.float32)
     for c in range(depths.shape[0]):
         w, h = sizes[c, 0], sizes[c, 1]
         z_near, z_far = K[c, 4], K[c, 5]
         c0, c1, c2 = margins[c, 0], margins[c, 1], margins[c, 2]
-        base = np.uint64(c * num_pixels)
         for v in range(h):
             for u in range(w):
                 d = depths[c, v, u]
-                if d > z_far:
-                    t = np.float32(np.inf)
-                elif d >= z_near:  # false for NaN
-                    t = np.float32(np.float64(d + tolerance) - (c0 + c1 * d + c2 * d * d))
-                else:
-                    t = np.float32(-np.inf)
-                g = base + np.uint64(v * w + u)
-                if t != thresholds[g]:
-                    thresholds[g] = t
-                    changed[np.uint64(count)] = g
-                    count += 1
+                t = np.float32(np.float64(d + tolerance) - (c0 + c1 * d + c2 * d * d))
+                t = t if d >= z_near else np.float32(-np.inf)  # false for NaN
+                row[u] = np.float32(np.inf) if d > z_far else t
+            base = np.uint64(c * num_pixels + v * w)
+            for u in range(w):  # without a branch: a random few in a row change
+                g = base + np.uint64(u)
+                changed[np.uint64(count)] = g
+                count += row[u] != thresholds[g]
+                thresholds[g] = row[u]
     return count
 
 

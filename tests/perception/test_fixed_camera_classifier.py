@@ -1,5 +1,7 @@
 """FixedCameraClassifier: event-driven updates equal a full classification."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -16,6 +18,7 @@ from drake_occl.perception.occlusion_kernel import (
     OUT_OF_SIGHT,
     classify_voxels_numpy,
     project_voxels,
+    threshold_rows,
 )
 from drake_occl.perception.voxel_grid import VoxelGrid
 
@@ -24,7 +27,8 @@ class TestEventDrivenUpdates:
     """update() revisits only what changed and must equal a full classification."""
 
     def test_random_frames(self, d435_model):
-        model = d435_model()
+        """Depths anywhere, NaN, 0, inf and past z_far, with a depth error's margin."""
+        model = dataclasses.replace(d435_model(), margin=(0.011, 0.001, 0.005))
         grid = VoxelGrid([0, 0, 0], [3.0, 2.5, 2.0], 0.05)
         X_WCs = [camera_pose_in_world([-0.3, -0.3, 2.2], np.radians(40), np.radians(35)),
                  camera_pose_in_world([3.2, 2.8, 2.2], np.radians(-140), np.radians(40)),
@@ -43,6 +47,8 @@ class TestEventDrivenUpdates:
             labels = classifier.update(depths)
             np.testing.assert_array_equal(labels, classifier.classify(depths))
             assert not labels.flags.writeable
+            np.testing.assert_array_equal(classifier.state.thresholds[:-1], threshold_rows(
+                depths, classifier.models, 0.025).reshape(-1))
 
     def test_a_stream_of_frames_at_and_beside_the_voxel_depths(self, d435_model):
         """With no tolerance and no margin a pixel's threshold is its measured depth. Over
@@ -83,6 +89,8 @@ class TestEventDrivenUpdates:
             np.testing.assert_array_equal(labels, classifier.classify(depths))
             np.testing.assert_array_equal(state.lengths, [
                 np.searchsorted(ray, t, "right") for ray, t in zip(rays, state.thresholds)])
+            np.testing.assert_array_equal(state.thresholds[:-1], threshold_rows(
+                depths, classifier.models, 0.0).reshape(-1))  # the full frame's, exactly
             if frame % 10 == 0:
                 np.testing.assert_array_equal(labels, classify_voxels_numpy(
                     grid.centres(), model, X_WCs, depths, 0.0))
