@@ -30,11 +30,11 @@ from pathlib import Path
 import numpy as np
 from bench_timing import Spread, spread_seconds
 from figures import table, write_figures
-from pydrake.systems.sensors import ImageDepth32F
 
 from drake_occl.assets.model_resolution import load_scenario
 from drake_occl.config.layout import camera_transform, load_layout
 from drake_occl.evaluation.layout_evaluator import LayoutEvaluator
+from drake_occl.perception.depth_camera import depth_image
 from drake_occl.perception.fixed_camera_classifier import FixedCameraClassifier
 from drake_occl.perception.occlusion_kernel import classify_voxels, classify_voxels_numpy
 from drake_occl.systems.occlusion_detector import OcclusionDetector
@@ -126,11 +126,7 @@ def detector_frames(grid, model, X_WCs, tolerance, deployed, depths, frames):
     detector = OcclusionDetector(grid, model, [(f"c{i}", X) for i, X in enumerate(X_WCs)],
                                  tolerance=tolerance)
     context = detector.CreateDefaultContext()
-    images = [[ImageDepth32F(depth.shape[1], depth.shape[0]) for depth in frame]
-              for frame in [depths, *frames]]
-    for frame, frame_images in zip([depths, *frames], images):
-        for depth, image in zip(frame, frame_images):
-            image.mutable_data[:, :, 0] = depth
+    images = [[depth_image(depth) for depth in frame] for frame in [depths, *frames]]
 
     def take(frame_images, clock=None):
         for i, image in enumerate(frame_images):

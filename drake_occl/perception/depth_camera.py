@@ -17,7 +17,8 @@ from collections.abc import Sequence
 
 import numba
 import numpy as np
-from pydrake.systems.sensors import CameraConfig
+from numpy.typing import NDArray
+from pydrake.systems.sensors import CameraConfig, ImageDepth32F
 
 from drake_occl.config.sensor_catalog import STEREO, SensorSpec
 
@@ -130,6 +131,14 @@ class DepthCameraModel:
         pooled = np.empty((self.height, self.width), dtype=np.float32)
         _min_pool(depth, pooled)
         return pooled
+
+
+def depth_image(depth: NDArray[np.float32]) -> ImageDepth32F:
+    """A Drake depth image holding ``depth`` (height, width) [m], for a depth image
+    input port (recorded or made-up frames)."""
+    image = ImageDepth32F(depth.shape[1], depth.shape[0])
+    image.mutable_data[:, :, 0] = depth
+    return image
 
 
 @numba.njit(cache=True, boundscheck=False)

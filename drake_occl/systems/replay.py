@@ -26,6 +26,7 @@ from drake_occl.config.layout import Layout
 from drake_occl.config.layout_fit import check_layout
 from drake_occl.config.plan import Plan
 from drake_occl.config.scenario import Scenario, check_scenario
+from drake_occl.perception.depth_camera import depth_image
 from drake_occl.systems.path_guard import DEFAULT_MARGIN, GuardDecision
 from drake_occl.systems.recording import DepthRecording
 from drake_occl.systems.station import make_occlusion_cell
@@ -127,8 +128,7 @@ class Replay(StationDriver):
                 stale.append(name)
                 image = self._blank[name]
             else:
-                image = ImageDepth32F(frame[1].shape[1], frame[1].shape[0])
-                image.mutable_data[:, :, 0] = frame[1]
+                image = depth_image(frame[1])
             self.diagram.GetInputPort(f"{name}.depth_image").FixValue(context, image)
         # The detector's event at ``time`` runs on these images; stop half a period on.
         decisions = self.advance_to(time + 0.5 * self._period)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from drake_occl.config.sensor_catalog import load_sensor_catalog
-from drake_occl.perception.depth_camera import DepthError
+from drake_occl.perception.depth_camera import DepthError, depth_image
 
 
 def test_field_of_view_is_kept_at_low_resolution(d435_model):
@@ -54,6 +54,13 @@ def test_an_image_at_detection_size_is_kept_with_missing_measurements_as_0(d435_
     assert np.isnan(depth[3, 5, 0])  # the image given is left as it was
     with pytest.raises(ValueError, match="depth image is 87x116, expected 640x480 or 116x87"):
         model.pool(depth[:, :, 0].T)
+
+
+def test_a_depth_image_holds_the_matrix_it_was_made_of():
+    depth = np.arange(12, dtype=np.float32).reshape(3, 4)
+    image = depth_image(depth)
+    assert (image.width(), image.height()) == (4, 3)
+    np.testing.assert_array_equal(image.data[:, :, 0], depth)
 
 
 def test_vendor_error_figures_become_the_error_model():
