@@ -402,6 +402,7 @@ class FixedCameraClassifier:
                                     max(m.width for m in self.models)), dtype=np.float32)
             state.changed = np.empty(self.none, dtype=np.uint32)
             state.changed_pixels = None
+            state.labels.flags.writeable = False
         else:
             _frame(depths, self.models, state.frame)
             count = _new_thresholds(state.frame, *self._intrinsics, self._margins,
@@ -414,7 +415,6 @@ class FixedCameraClassifier:
             finally:  # the labels given out stay read-only, even half moved
                 state.labels.flags.writeable = False
             state.changed_pixels = count
-        state.labels.flags.writeable = False
         state.frames = max(taken, 0) + 1
         return state.labels
 
